@@ -1,0 +1,64 @@
+"""Command line: parse, load the config, call the library, print."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+from pathlib import Path
+
+from .config import ConfigError, load_experiment
+
+EXIT_BAD_INPUT = 2
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="qp-redundancy", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True)
+    run = commands.add_parser("run", help="run every controller of an experiment file")
+    run.add_argument("config", type=Path, help="experiment YAML")
+    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+                     help="override a config value (YAML syntax); repeatable")
+    run.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>/)")
+    run.add_argument("--quiet", action="store_true", help="print only the summary")
+    return parser
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .runner import default_out_dir, run_experiment, save_result
+
+    experiment = load_experiment(args.config, args.overrides)
+    out_dir = args.out or default_out_dir(experiment)
+    progress = None if args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
+    result = run_experiment(experiment, progress)
+    if not result.metrics:
+        print("interrupted before any controller finished; nothing written", file=sys.stderr)
+        return 130
+    summary = save_result(result, out_dir)
+    print(summary)
+    print(f"results written to {out_dir}/", file=sys.stderr)
+    return 130 if result.interrupted else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    logging.getLogger("qp_redundancy.runner").setLevel(logging.ERROR)
+    args = _parser().parse_args(argv)
+    try:
+        return {"run": _run}[args.command](args)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug, not bad input: one line, unless asked for the trace
+        if os.environ.get("QP_REDUNDANCY_DEBUG"):
+            raise
+        print(f"internal error: {type(exc).__name__}: {exc} (set QP_REDUNDANCY_DEBUG=1 for the trace)", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

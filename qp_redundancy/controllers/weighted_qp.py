@@ -1,0 +1,50 @@
+"""All tasks in one weighted QP."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..params import WeightedQpParams
+from ..qp import make_backend
+from ..scene import Scene
+from ..state import Reference, State
+from .base import Controller
+from .qp_stack import QpStack, stack_inequalities, stack_residuals
+
+
+class WeightedQpController(Controller):
+    """qdot = dq* / dt with
+
+        dq* = argmin_dq  sum_i ||W_i (J_i dq + alpha_i e_i)||^2 + lambda ||dq||^2
+              s.t.       q_min <= q + dq <= q_max  (approached at mink's gain),
+                         |dq| <= v_max dt,
+                         inequality distance tasks and the optional collision limit,
+
+    W_i the task costs, lambda the damping. On a failed solve it commands zero velocity
+    (which every limit admits) and reports the tick.
+    """
+
+    type_name = "weighted_qp"
+    params_type = WeightedQpParams
+
+    def __init__(self, dt: float, params: WeightedQpParams | None = None, **kwargs: object):
+        super().__init__(dt, params, kwargs)
+
+    def reset(self, scene: Scene, q0: np.ndarray) -> None:
+        self.stack = QpStack.build(scene, q0, self.params, self.dt)
+        self.tasks, inequalities = self.stack.split(list(self.params.tasks))
+        self.limits = self.stack.hard_limits + inequalities
+        self.backend = make_backend(self.params.solver)
+
+    def __call__(self, state: State, reference: Reference) -> np.ndarray:
+        stack, configuration = self.stack, self.stack.configuration
+        stack.prepare(state, reference)
+        W, w, mu = stack_residuals(self.tasks, configuration)
+        H = W.T @ W
+        H.flat[:: H.shape[0] + 1] += self.params.damping + mu
+        G, h = stack_inequalities(self.limits, configuration, self.dt)
+        solution = self.backend.solve(H, -(w @ W), G, h)
+        if not solution.found:
+            self._report(state, "solver_failure", f"weighted QP: {solution.status}; zero velocity")
+            return np.zeros(len(state.q))
+        return solution.x / self.dt

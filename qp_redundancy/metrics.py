@@ -1,0 +1,71 @@
+"""Per-run figures, computed from a :class:`RunLog` alone (never from the controller)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .simulate import RunLog
+
+ERROR_THRESHOLD_M = 1e-3
+# Solver tolerance allowed before a tick counts as violating a joint or speed limit.
+LIMIT_TOLERANCE_RAD = 1e-6
+VELOCITY_TOLERANCE_RAD_S = 1e-6
+
+
+def arrival_ticks(log: RunLog) -> list[tuple[int, str]]:
+    """(tick, "PA"/"PB") of every arrival at an end point within the run."""
+    out = []
+    for t, label in log.trajectory.arrivals():
+        tick = int(round(t / log.dt))
+        if tick < log.ticks:
+            out.append((tick, label))
+    return out
+
+
+def failure_mask(log: RunLog) -> np.ndarray:
+    """Ticks at which the run fails: error over 1 mm, clearance below 0, or a limit violated."""
+    error = np.linalg.norm(log.error, axis=1)
+    clearance = log.distances.reshape(log.ticks, -1).min(axis=1)
+    return (
+        (error > ERROR_THRESHOLD_M)
+        | (clearance < 0.0)
+        | (log.limit_margin.min(axis=1) < -LIMIT_TOLERANCE_RAD)
+        | (np.abs(log.qdot).max(axis=1) > log.velocity_limit + VELOCITY_TOLERANCE_RAD_S)
+    )
+
+
+def periods_completed(log: RunLog) -> int:
+    """Full PB -> PA -> PB cycles that end before the first failure tick."""
+    failed = np.flatnonzero(failure_mask(log))
+    first_failure = failed[0] * log.dt if failed.size else np.inf
+    ends = [t for t in log.trajectory.period_end_times() if t <= log.time[-1] + 1e-9]
+    return sum(1 for t in ends if t < first_failure)
+
+
+def compute_metrics(log: RunLog) -> dict[str, Any]:
+    """The figures of one run, as plain JSON-ready values."""
+    error = np.linalg.norm(log.error, axis=1)
+    obstacles = list(log.scene.obstacle_ids)
+    by_obstacle = log.distances.min(axis=(0, 1))
+    arrivals = arrival_ticks(log)
+    return {
+        "ee_error_max_m": float(error.max()),
+        "ee_error_rms_m": float(np.sqrt(np.mean(error**2))),
+        "endpoint_errors_m": [float(error[tick]) for tick, _ in arrivals],
+        "min_clearance_m": float(log.distances.min()),
+        "min_clearance_by_obstacle_m": {name: float(d) for name, d in zip(obstacles, by_obstacle)},
+        "joint_limit_violations": int(np.sum(log.limit_margin.min(axis=1) < -LIMIT_TOLERANCE_RAD)),
+        "joint_velocity_violations": int(
+            np.sum(np.abs(log.qdot).max(axis=1) > log.velocity_limit + VELOCITY_TOLERANCE_RAD_S)
+        ),
+        "min_joint_limit_margin_rad": float(log.limit_margin.min()),
+        "max_joint_speed_rad_s": float(np.abs(log.qdot).max()),
+        "tick_time_median_us": float(np.median(log.compute_us)),
+        "tick_time_p99_us": float(np.percentile(log.compute_us, 99)),
+        "solver_failures": sum(1 for e in log.events if e.kind == "solver_failure"),
+        "periods_completed": periods_completed(log),
+        "ticks": log.ticks,
+        "events": [e.as_dict() for e in log.events],
+    }

@@ -1,0 +1,42 @@
+"""The backend interface."""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class QpSolution:
+    """x is the minimiser when ``found``; ``status`` says why not otherwise."""
+
+    x: np.ndarray | None
+    found: bool
+    status: str
+
+
+class QpBackend(abc.ABC):
+    """Owns its solver state (workspace, warm start) between calls."""
+
+    @abc.abstractmethod
+    def solve(
+        self,
+        P: np.ndarray,
+        q: np.ndarray,
+        G: np.ndarray | None = None,
+        h: np.ndarray | None = None,
+        A: np.ndarray | None = None,
+        b: np.ndarray | None = None,
+    ) -> QpSolution:
+        """Solve min 1/2 x'Px + q'x s.t. Gx <= h, Ax = b (dense inputs; h may hold +inf)."""
+
+
+def checked(x: np.ndarray | None, status: str, solved: bool) -> QpSolution:
+    """A solution is accepted only when the solver says solved and every entry is finite."""
+    if not solved or x is None:
+        return QpSolution(None, False, status)
+    if not np.all(np.isfinite(x)):
+        return QpSolution(None, False, f"{status} (non-finite solution)")
+    return QpSolution(np.array(x, dtype=float), True, status)

@@ -1,0 +1,30 @@
+"""Any solver qpsolvers knows, by name (e.g. ``daqp``, ``proxqp``, ``quadprog``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import qpsolvers
+
+from .base import QpBackend, QpSolution, checked
+
+
+class QpsolversBackend(QpBackend):
+    def __init__(self, solver: str, **settings: object):
+        if solver not in qpsolvers.available_solvers:
+            raise ValueError(
+                f"QP solver '{solver}' is not installed; available: {', '.join(sorted(qpsolvers.available_solvers))}"
+            )
+        self.solver = solver
+        self.settings = settings
+
+    def solve(self, P, q, G=None, h=None, A=None, b=None) -> QpSolution:
+        if G is not None:
+            finite = np.isfinite(h)  # not every backend accepts +inf bounds
+            G, h = (G[finite], h[finite]) if finite.any() else (None, None)
+        try:
+            result = qpsolvers.solve_problem(
+                qpsolvers.Problem(P, q, G, h, A, b), solver=self.solver, **self.settings
+            )
+        except Exception as exc:  # a backend's own error is a failed solve, not a crash
+            return QpSolution(None, False, f"{type(exc).__name__}: {exc}")
+        return checked(result.x, "solved" if result.found else "not found", bool(result.found))

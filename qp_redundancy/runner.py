@@ -1,0 +1,78 @@
+"""Run an experiment: every controller on the same scenario, then metrics and results."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .config import Experiment
+from .controllers import CONTROLLER_TYPES
+from .metrics import compute_metrics
+from .report import write_results
+from .scene import Scene
+from .simulate import RunLog, simulate
+from .trajectory import LineTrajectory
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class ExperimentResult:
+    experiment: Experiment
+    metrics: dict[str, dict[str, Any]] = field(default_factory=dict)
+    logs: dict[str, RunLog] = field(default_factory=dict)
+    interrupted: bool = False
+
+
+def build_scene(experiment: Experiment) -> Scene:
+    """A fresh scene with the experiment's obstacle overrides applied."""
+    scene = Scene.load(experiment.scene_path)
+    scene.apply_obstacles({n: {"pos": o.pos, "radius": o.radius} for n, o in experiment.obstacles.items()})
+    return scene
+
+
+def build_trajectory(experiment: Experiment) -> LineTrajectory:
+    t = experiment.trajectory
+    return LineTrajectory.for_periods(t.pa, t.pb, experiment.periods, t.leg_time, t.blend, t.start)
+
+
+def run_experiment(
+    experiment: Experiment, progress: Callable[[str], None] | None = None
+) -> ExperimentResult:
+    """Simulate every controller of ``experiment``; Ctrl-C stops early with what is done."""
+    result = ExperimentResult(experiment)
+    trajectory = build_trajectory(experiment)
+    try:
+        for name, spec in experiment.controllers.items():
+            if progress:
+                progress(f"running {name} ({spec.type}) ...")
+            controller = CONTROLLER_TYPES[spec.type](experiment.dt, spec.params)
+            run = simulate(build_scene(experiment), controller, trajectory, experiment.dt,
+                           velocity_limit=experiment.velocity_limit)
+            for event in run.events:
+                log.warning("%s: tick %d (t = %.2f s) %s: %s", name, event.tick, event.time, event.kind, event.message)
+            result.logs[name] = run
+            result.metrics[name] = compute_metrics(run)
+    except KeyboardInterrupt:
+        result.interrupted = True
+    return result
+
+
+def save_result(result: ExperimentResult, out_dir: Path) -> str:
+    """Write the results folder (atomically) and return the summary text."""
+    return write_results(
+        out_dir, result.experiment.name, result.experiment.resolved(), result.metrics, result.logs,
+        partial=result.interrupted,
+    )
+
+
+def default_out_dir(experiment: Experiment) -> Path:
+    return Path("results") / experiment.name
+
+
+def endpoint_summary(metrics: dict[str, Any]) -> float:
+    return float(np.max(metrics["endpoint_errors_m"])) if metrics["endpoint_errors_m"] else float("nan")

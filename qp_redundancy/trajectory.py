@@ -1,0 +1,144 @@
+"""Reference trajectory: periodic straight-line motion with quintic blends."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Sample:
+    """Desired end-effector position, velocity and acceleration at one instant."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+def quintic_coefficients(
+    duration: float, s0: float, v0: float, a0: float, s1: float, v1: float, a1: float
+) -> np.ndarray:
+    """Coefficients c_0..c_5 of s(t) = sum_k c_k t^k meeting position, velocity and
+    acceleration boundary values at t = 0 and t = ``duration``."""
+    d = duration
+    rows = np.array(
+        [
+            [1, 0, 0, 0, 0, 0],
+            [0, 1, 0, 0, 0, 0],
+            [0, 0, 2, 0, 0, 0],
+            [1, d, d**2, d**3, d**4, d**5],
+            [0, 1, 2 * d, 3 * d**2, 4 * d**3, 5 * d**4],
+            [0, 0, 2, 6 * d, 12 * d**2, 20 * d**3],
+        ],
+        dtype=float,
+    )
+    return np.linalg.solve(rows, np.array([s0, v0, a0, s1, v1, a1], dtype=float))
+
+
+@dataclass(frozen=True)
+class LegProfile:
+    """Normalised path parameter s(tau) in [0, 1] of one leg of duration ``leg_time``.
+
+    Three phases, as in the reference case:
+      * acceleration, tau in [0, Tb]: quintic with s = s' = s'' = 0 at 0 and
+        s = V Tb / 2, s' = V, s'' = 0 at Tb;
+      * cruise, tau in [Tb, T - Tb]: s = V Tb / 2 + V (tau - Tb);
+      * deceleration, tau in [T - Tb, T]: the mirror image, s(tau) = 1 - s_acc(T - tau).
+    Tb = blend * T and V = 1 / (T - Tb) so that s(T) = 1. Position, velocity and acceleration
+    are continuous everywhere and the leg starts and ends at rest.
+    """
+
+    leg_time: float
+    blend: float
+    cruise_speed: float = field(init=False)
+    blend_coefficients: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        blend_time = self.blend * self.leg_time
+        speed = 1.0 / (self.leg_time - blend_time)
+        coeffs = quintic_coefficients(blend_time, 0.0, 0.0, 0.0, speed * blend_time / 2, speed, 0.0)
+        object.__setattr__(self, "cruise_speed", speed)
+        object.__setattr__(self, "blend_coefficients", coeffs)
+
+    def _blend(self, tau: float) -> tuple[float, float, float]:
+        c = self.blend_coefficients
+        s = c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4] + tau * c[5]))))
+        v = c[1] + tau * (2 * c[2] + tau * (3 * c[3] + tau * (4 * c[4] + tau * 5 * c[5])))
+        a = 2 * c[2] + tau * (6 * c[3] + tau * (12 * c[4] + tau * 20 * c[5]))
+        return s, v, a
+
+    def __call__(self, tau: float) -> tuple[float, float, float]:
+        """(s, ds/dtau, d2s/dtau2) at time ``tau`` into the leg (clamped to [0, T])."""
+        tau = min(max(tau, 0.0), self.leg_time)
+        blend_time = self.blend * self.leg_time
+        if tau <= blend_time:
+            return self._blend(tau)
+        if tau >= self.leg_time - blend_time:
+            s, v, a = self._blend(self.leg_time - tau)
+            return 1.0 - s, v, -a
+        speed = self.cruise_speed
+        return speed * blend_time / 2 + speed * (tau - blend_time), speed, 0.0
+
+
+@dataclass(frozen=True)
+class LineTrajectory:
+    """Periodic motion start -> PB -> PA -> PB -> ... on the segment PA-PB.
+
+    Leg k runs from ``waypoint(k)`` to ``waypoint(k + 1)`` during [k T, (k + 1) T], with
+    waypoint(0) = start, waypoint(odd) = PB, waypoint(even > 0) = PA; p(t) = p_k +
+    s(t - kT) (p_{k+1} - p_k). After the last leg the reference holds its end point.
+
+    Attributes:
+        pa, pb: the segment's end points (m, world frame).
+        leg_time: duration of one leg (s).
+        blend: fraction of each leg spent in each quintic blend, in (0, 0.5].
+        legs: number of legs (the first, from ``start``, included).
+        start: the first leg's start point; default the segment's midpoint.
+    """
+
+    pa: np.ndarray
+    pb: np.ndarray
+    leg_time: float = 1.0
+    blend: float = 0.1
+    legs: int = 21
+    start: np.ndarray | None = None
+    profile: LegProfile = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "pa", np.asarray(self.pa, dtype=float))
+        object.__setattr__(self, "pb", np.asarray(self.pb, dtype=float))
+        start = (self.pa + self.pb) / 2 if self.start is None else np.asarray(self.start, float)
+        object.__setattr__(self, "start", start)
+        object.__setattr__(self, "profile", LegProfile(self.leg_time, self.blend))
+
+    @classmethod
+    def for_periods(
+        cls, pa, pb, periods: int, leg_time: float = 1.0, blend: float = 0.1, start=None
+    ) -> "LineTrajectory":
+        """The first leg to PB, then ``periods`` full PB -> PA -> PB cycles."""
+        return cls(pa, pb, leg_time, blend, 1 + 2 * periods, start)
+
+    @property
+    def duration(self) -> float:
+        return self.legs * self.leg_time
+
+    def waypoint(self, k: int) -> np.ndarray:
+        if k == 0:
+            return self.start  # type: ignore[return-value]
+        return self.pb if k % 2 == 1 else self.pa
+
+    def arrivals(self) -> list[tuple[float, str]]:
+        """(time, "PB" or "PA") at the end of every leg."""
+        return [((k + 1) * self.leg_time, "PB" if k % 2 == 0 else "PA") for k in range(self.legs)]
+
+    def period_end_times(self) -> list[float]:
+        """End time of each full PB -> PA -> PB cycle."""
+        return [(1 + 2 * k) * self.leg_time for k in range(1, (self.legs - 1) // 2 + 1)]
+
+    def __call__(self, t: float) -> Sample:
+        leg = int(np.clip(np.floor(t / self.leg_time), 0, self.legs - 1))
+        s, ds, dds = self.profile(t - leg * self.leg_time)
+        p_from, p_to = self.waypoint(leg), self.waypoint(leg + 1)
+        delta = p_to - p_from
+        return Sample(p_from + s * delta, ds * delta, dds * delta)
