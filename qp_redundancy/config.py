@@ -176,10 +176,10 @@ def parse_dataclass(cls: type, data: Any, source: str, key: str = "", base: Any 
             if value is not None and not isinstance(value, (list, dict)) and not dataclasses.is_dataclass(value):
                 _check_bounds(source, _join(key, name), value, f.metadata)
             values[name] = value
-        elif f.metadata.get("required"):
-            raise ConfigError(source, _join(key, name), "required key is missing")
         elif base is not None:
             values[name] = getattr(base, name)
+        elif f.metadata.get("required"):
+            raise ConfigError(source, _join(key, name), "required key is missing")
     return cls(**values)
 
 

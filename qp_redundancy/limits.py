@@ -9,19 +9,20 @@ from .kinematics import Kinematics
 from .scene import JOINT_NAMES
 
 
-# The QP's speed bound sits this far inside the configured limit (rad/s), more than OSQP's
-# constraint tolerance (about 1e-7 rad per tick, 1e-5 rad/s at dt = 0.01 s), so that a
-# solution accepted as solved never exceeds the real limit.
+# The QP's bounds sit this far inside the real joint ranges (rad) and speed limits (rad/s):
+# more than OSQP's constraint tolerance (about 1e-7 rad per tick, 1e-5 rad/s at dt = 0.01 s),
+# so that a solution accepted as solved never crosses the real limit.
+SOLVER_MARGIN_RAD = 1e-5
 SOLVER_MARGIN_RAD_S = 1e-4
 
 
 def joint_limits(kinematics: Kinematics, velocity_limit: float, position_gain: float = 0.95) -> list[mink.Limit]:
-    """mink's joint-position limit (q_min <= q + dq <= q_max, approached at ``position_gain``)
-    and joint-velocity limit (|dq| <= (v_max - margin) dt on every joint)."""
+    """mink's joint-position limit (q_min + margin <= q + dq <= q_max - margin, approached at
+    ``position_gain``) and joint-velocity limit (|dq| <= (v_max - margin) dt on every joint)."""
     model = kinematics.model
     bound = velocity_limit - SOLVER_MARGIN_RAD_S
     return [
-        mink.ConfigurationLimit(model, gain=position_gain),
+        mink.ConfigurationLimit(model, gain=position_gain, min_distance_from_limits=SOLVER_MARGIN_RAD),
         mink.VelocityLimit(model, {name: bound for name in JOINT_NAMES}),
     ]
 

@@ -1,0 +1,103 @@
+"""Jacobians and distance gradients against finite differences; distances against geometry."""
+
+from __future__ import annotations
+
+import mink
+import mujoco
+import numpy as np
+import pytest
+
+from qp_redundancy.kinematics import Kinematics, arm_obstacle_distances
+from qp_redundancy.scene import Scene
+
+STEP = 1e-6
+
+
+def kinematics_at(scene: Scene, q: np.ndarray, cutoff: float = 1.0) -> Kinematics:
+    kin = Kinematics(scene, mink.Configuration(scene.model, q), cutoff)
+    kin.update(q)
+    return kin
+
+
+def finite_difference(f, q: np.ndarray) -> np.ndarray:
+    columns = []
+    for i in range(len(q)):
+        dq = np.zeros(len(q))
+        dq[i] = STEP
+        columns.append((f(q + dq) - f(q - dq)) / (2 * STEP))
+    return np.array(columns).T
+
+
+def test_ee_jacobian_equals_finite_differences(scene: Scene) -> None:
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        q = rng.uniform(scene.joint_lower * 0.9, scene.joint_upper * 0.9)
+        kin = kinematics_at(scene, q)
+        jacobian = kin.ee_jacobian().copy()
+
+        def ee(x: np.ndarray) -> np.ndarray:
+            kin.update(x)
+            return kin.ee_position().copy()
+
+        np.testing.assert_allclose(jacobian, finite_difference(ee, q), atol=1e-8)
+
+
+def test_frame_jacobians_equal_finite_differences(scene: Scene) -> None:
+    q = scene.q0 + np.array([0.3, -0.2, 0.4, 0.1, -0.5, 0.2, 0.7])
+    kin = kinematics_at(scene, q)
+    for body in ("link3", "link4"):
+        jacobian = kin.frame_jacobian(body).copy()
+
+        def origin(x: np.ndarray, body: str = body) -> np.ndarray:
+            kin.update(x)
+            return kin.frame_origin(body).copy()
+
+        np.testing.assert_allclose(jacobian, finite_difference(origin, q), atol=1e-8)
+
+
+@pytest.mark.parametrize("obstacle", ["obstacle_red", "obstacle_green"])
+def test_distance_gradients_equal_finite_differences(scene: Scene, obstacle: str) -> None:
+    rng = np.random.default_rng(5)
+    q = scene.q0 + np.array([0.35 if obstacle == "obstacle_red" else -0.35, 0, 0, 0, 0, 0, 0])
+    q = q + rng.normal(scale=0.05, size=7)
+    kin = kinematics_at(scene, q)
+    measured = kin.obstacle_distances(obstacle)
+    near = np.isfinite(measured.distances)
+    assert near.sum() >= 3
+
+    def distances(x: np.ndarray) -> np.ndarray:
+        kin.update(x)
+        return kin.obstacle_distances(obstacle).distances.copy()
+
+    numeric = finite_difference(distances, q)
+    np.testing.assert_allclose(measured.gradients[near], numeric[near], atol=1e-5)
+
+
+def test_distances_at_q0_match_the_geometry(scene: Scene) -> None:
+    data = mujoco.MjData(scene.model)
+    data.qpos[:] = scene.q0
+    mujoco.mj_kinematics(scene.model, data)
+    distances = arm_obstacle_distances(scene, data, cutoff=5.0)
+    forearm = [scene.geom_name(g) for g in scene.arm_geom_ids].index("arm_forearm")
+    # The forearm's axis lies in the plane y = 0 and crosses x = 0.3: 0.2 - 0.05 - 0.063.
+    np.testing.assert_allclose(distances[forearm], [0.087, 0.087], atol=1e-9)
+    assert distances.min() == pytest.approx(0.087, abs=1e-9)
+
+
+def test_cache_recomputes_after_update_only(scene: Scene) -> None:
+    kin = kinematics_at(scene, scene.q0)
+    first = kin.obstacle_distances("obstacle_red")
+    assert kin.obstacle_distances("obstacle_red") is first
+    kin.update(scene.q0 + 0.1)
+    assert kin.obstacle_distances("obstacle_red") is not first
+
+
+def test_penetration_is_negative_with_a_gradient_that_separates(scene: Scene) -> None:
+    scene.move_obstacle("obstacle_red", [0.45, 0.0, 0.4])  # through the forearm
+    kin = kinematics_at(scene, scene.q0)
+    measured = kin.obstacle_distances("obstacle_red")
+    i = int(np.argmin(measured.distances))
+    assert measured.distances[i] < 0
+    dq = 1e-4 * measured.gradients[i] / np.linalg.norm(measured.gradients[i])
+    kin.update(scene.q0 + dq)
+    assert kin.obstacle_distances("obstacle_red").distances[i] > measured.distances[i]
