@@ -1,0 +1,39 @@
+"""The README's Python example runs as written."""
+
+from __future__ import annotations
+
+import os
+import re
+
+import numpy as np
+
+from tests.helpers import ROOT
+
+
+def test_readme_python_example_runs(capsys) -> None:
+    text = (ROOT / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) == 1
+    assert len(blocks[0].strip().splitlines()) <= 12
+    cwd = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        namespace: dict = {}
+        exec(compile(blocks[0], "README.md", "exec"), namespace)
+    finally:
+        os.chdir(cwd)
+    assert "final joint positions:" in capsys.readouterr().out
+    assert namespace["controller"].events == []
+    assert np.all(np.isfinite(namespace["q"]))
+
+
+def test_readme_yaml_example_is_a_valid_experiment() -> None:
+    import yaml
+
+    from qp_redundancy.config import experiment_from_dict
+
+    text = (ROOT / "README.md").read_text()
+    (block,) = re.findall(r"```yaml\n(.*?)```", text, flags=re.S)
+    experiment = experiment_from_dict(yaml.safe_load(block), "README.md", ROOT)
+    assert experiment.controllers["qp"].params.levels[0] == ["keep_red"]
+    assert experiment.controllers["qp"].params.tasks["ee"].gain == 30
