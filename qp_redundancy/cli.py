@@ -22,6 +22,10 @@ def _parser() -> argparse.ArgumentParser:
                      help="override a config value (YAML syntax); repeatable")
     run.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>/)")
     run.add_argument("--quiet", action="store_true", help="print only the summary")
+    bench = commands.add_parser("bench", help="time the controllers of an experiment (default: the comparison)")
+    bench.add_argument("config", type=Path, nargs="?", default=Path("experiments/compare.yaml"))
+    bench.add_argument("--ticks", type=int, default=None, help="ticks to time (default: the whole run)")
+    bench.add_argument("--json", type=Path, default=None, help="also write every figure to this JSON file")
     return parser
 
 
@@ -41,12 +45,28 @@ def _run(args: argparse.Namespace) -> int:
     return 130 if result.interrupted else 0
 
 
+def _bench(args: argparse.Namespace) -> int:
+    import json
+
+    from .bench import format_benchmark, run_benchmark
+    from .report import write_atomic
+
+    if args.ticks is not None and args.ticks < 1:
+        raise ConfigError("--ticks", "--ticks", f"expected a positive number of ticks, got {args.ticks}")
+    result = run_benchmark(args.config, args.ticks)
+    print(format_benchmark(result))
+    if args.json:
+        write_atomic(args.json, json.dumps(result, indent=2))
+        print(f"figures written to {args.json}", file=sys.stderr)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("qp_redundancy.runner").setLevel(logging.ERROR)
     args = _parser().parse_args(argv)
     try:
-        return {"run": _run}[args.command](args)
+        return {"run": _run, "bench": _bench}[args.command](args)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import re
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +27,25 @@ PARAMS_BY_TYPE: dict[str, type] = {
     "weighted_qp": WeightedQpParams,
     "hierarchical_qp": HierarchicalQpParams,
 }
+
+
+class _Loader(yaml.SafeLoader):
+    """YAML 1.1 reads 1e-10 (no dot) as a string; here it is the number everyone means."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+    |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."),
+)
+
+
+def yaml_load(text: str) -> Any:
+    return yaml.load(text, Loader=_Loader)
 
 
 class ConfigError(ValueError):
@@ -286,7 +306,7 @@ def check_controller_against_scene(
 
 
 def parse_value(text: str) -> Any:
-    return yaml.safe_load(text)
+    return yaml_load(text)
 
 
 def apply_overrides(raw: dict[str, Any], overrides: list[str], source: str) -> dict[str, Any]:
@@ -366,7 +386,7 @@ def load_experiment(path: str | Path, overrides: list[str] | None = None) -> Exp
     if not path.is_file():
         raise ConfigError(source, "", "file not found")
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = yaml_load(path.read_text())
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark else "YAML"

@@ -62,8 +62,17 @@ class Kinematics:
         self.distance_cutoff = float(distance_cutoff)
         self._cache: dict[object, object] = {}
         self._fromto = np.empty(6)
-        self._jac_arm = np.empty((3, scene.nv))
-        self._jac_obstacle = np.empty((3, scene.nv))
+        self._pair_shape = (len(scene.arm_geom_ids), len(scene.obstacle_ids))
+        self._jacobians = np.zeros(self._pair_shape + (3, scene.nv))
+        self._arm_array = np.asarray(scene.arm_geom_ids, dtype=int)
+        self._arm_list = [int(g) for g in scene.arm_geom_ids]
+        self._arm_bodies = [int(scene.model.geom_bodyid[g]) for g in scene.arm_geom_ids]
+        self._arm_rbound = scene.model.geom_rbound[scene.arm_geom_ids][:, None]
+        self._obstacle_array = np.array(list(scene.obstacle_ids.values()), dtype=int)
+        self._obstacle_list = [int(g) for g in scene.obstacle_ids.values()]
+        self._obstacle_column = {name: j for j, name in enumerate(scene.obstacle_ids)}
+        self._boxes_version = -1
+        self._boxes: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 3)), np.zeros((0, 3)))
 
     @property
     def model(self) -> mujoco.MjModel:
@@ -106,38 +115,70 @@ class Kinematics:
             self._cache[key] = jac
         return self._cache[key]  # type: ignore[return-value]
 
-    def obstacle_distances(self, obstacle: str) -> ObstacleDistances:
-        """Distances from every arm geom to ``obstacle`` and their gradients.
+    def distance_lower_bounds(self) -> np.ndarray:
+        """L[i, j] <= distance between arm geom i and obstacle j (scene order), cheaply.
+
+        Arm geom i lies within its bounding sphere (centre c_i, radius r_i); obstacle j (a
+        centred geom) within its world-aligned box of half-sizes |R_j| s_j around x_j, s_j its
+        local half-sizes. So L = || max(|c_i - x_j| - |R_j| s_j, 0) || - r_i is a lower
+        bound, and pairs with L beyond the cut-off skip the exact distance query.
+        """
+        key = "lower_bounds"
+        if key not in self._cache:
+            centres, half = self._obstacle_boxes()
+            gap = np.abs(self.data.geom_xpos[self._arm_array][:, None, :] - centres) - half
+            np.maximum(gap, 0.0, out=gap)
+            self._cache[key] = np.sqrt((gap * gap).sum(axis=2)) - self._arm_rbound
+        return self._cache[key]  # type: ignore[return-value]
+
+    def _obstacle_boxes(self) -> tuple[np.ndarray, np.ndarray]:
+        """World-aligned boxes around the obstacles, recomputed only when the scene changes."""
+        if self._boxes_version != self.scene.version:
+            model, obstacles = self.model, self._obstacle_array
+            rotations = np.zeros((len(obstacles), 9))
+            for k, gid in enumerate(obstacles):
+                mujoco.mju_quat2Mat(rotations[k], model.geom_quat[gid])
+            half = (np.abs(rotations.reshape(-1, 3, 3)) @ model.geom_aabb[obstacles, 3:, None])[:, :, 0]
+            self._boxes = (model.geom_pos[obstacles].copy(), half)
+            self._boxes_version = self.scene.version
+        return self._boxes
+
+    def _all_obstacle_distances(self) -> tuple[np.ndarray, np.ndarray]:
+        """(D, grad D) for every arm geom and obstacle at once: D (n_arm, n_obs) signed
+        distances (+inf beyond the cut-off), grad D (n_arm, n_obs, nv).
 
         With p1 the closest point on the arm geom, p2 that on the obstacle and
-        n = (p2 - p1) / |p2 - p1|, d d / d q = n^T (J_p2 - J_p1) for d >= 0; in penetration
-        MuJoCo's points swap roles and the sign flips (as in mink's collision limit).
+        n = (p2 - p1) / |p2 - p1|, d d / d q = n^T (J_p2 - J_p1) = -n^T J_p1 for d >= 0
+        (obstacles are fixed to the world; they may be moved between ticks). In penetration
+        MuJoCo's points swap roles and the sign flips, as in mink's collision limit.
         """
+        key = "distances"
+        if key not in self._cache:
+            model, data = self.model, self.data
+            distances = np.full(self._pair_shape, np.inf)
+            directions = np.zeros(self._pair_shape + (3,))
+            jacobians, fromto, cutoff = self._jacobians, self._fromto, self.distance_cutoff
+            for i, j in np.argwhere(self.distance_lower_bounds() < cutoff).tolist():
+                dist = geom_distance(model, data, self._arm_list[i], self._obstacle_list[j], cutoff, fromto)
+                if dist == np.inf:
+                    continue
+                distances[i, j] = dist
+                x1, y1, z1, x2, y2, z2 = fromto.tolist()
+                norm = ((x2 - x1) ** 2 + (y2 - y1) ** 2 + (z2 - z1) ** 2) ** 0.5
+                if norm < 1e-12:  # touching exactly: no defined direction this tick
+                    continue
+                scale = (-1.0 if dist >= 0 else 1.0) / norm
+                directions[i, j] = ((x2 - x1) * scale, (y2 - y1) * scale, (z2 - z1) * scale)
+                mujoco.mj_jac(model, data, jacobians[i, j], None, fromto[:3], self._arm_bodies[i])
+            gradients = np.einsum("ijk,ijkv->ijv", directions, jacobians)
+            self._cache[key] = (distances, gradients)
+        return self._cache[key]  # type: ignore[return-value]
+
+    def obstacle_distances(self, obstacle: str) -> ObstacleDistances:
+        """Distances from every arm geom to ``obstacle`` and their gradients (see above)."""
         key = ("obstacle", obstacle)
-        if key in self._cache:
-            return self._cache[key]  # type: ignore[return-value]
-        model, data = self.model, self.data
-        obstacle_id = self.scene.obstacle_ids[obstacle]
-        arm = self.scene.arm_geom_ids
-        distances = np.full(len(arm), np.inf)
-        gradients = np.zeros((len(arm), self.scene.nv))
-        fromto = self._fromto
-        for i, geom in enumerate(arm):
-            dist = geom_distance(model, data, int(geom), obstacle_id, self.distance_cutoff, fromto)
-            if not np.isfinite(dist):
-                continue
-            distances[i] = dist
-            normal = fromto[3:] - fromto[:3]
-            norm = np.linalg.norm(normal)
-            if norm < 1e-12:  # touching exactly: no defined direction this tick
-                continue
-            normal /= norm
-            mujoco.mj_jac(model, data, self._jac_arm, None, fromto[:3], model.geom_bodyid[geom])
-            mujoco.mj_jac(
-                model, data, self._jac_obstacle, None, fromto[3:], model.geom_bodyid[obstacle_id]
-            )
-            row = normal @ (self._jac_obstacle - self._jac_arm)
-            gradients[i] = row if dist >= 0 else -row
-        result = ObstacleDistances(distances, gradients)
-        self._cache[key] = result
-        return result
+        if key not in self._cache:
+            distances, gradients = self._all_obstacle_distances()
+            column = self._obstacle_column[obstacle]
+            self._cache[key] = ObstacleDistances(distances[:, column], gradients[:, column])
+        return self._cache[key]  # type: ignore[return-value]

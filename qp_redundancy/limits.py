@@ -6,25 +6,45 @@ import mink
 import numpy as np
 
 from .kinematics import Kinematics
-from .scene import JOINT_NAMES
-
 
 # The QP's bounds sit this far inside the real joint ranges (rad) and speed limits (rad/s):
-# more than OSQP's constraint tolerance (about 1e-7 rad per tick, 1e-5 rad/s at dt = 0.01 s),
+# more than OSQP's constraint tolerance (about 1e-8 rad per tick, 1e-6 rad/s at dt = 0.01 s),
 # so that a solution accepted as solved never crosses the real limit.
 SOLVER_MARGIN_RAD = 1e-5
 SOLVER_MARGIN_RAD_S = 1e-4
 
 
-def joint_limits(kinematics: Kinematics, velocity_limit: float, position_gain: float = 0.95) -> list[mink.Limit]:
-    """mink's joint-position limit (q_min + margin <= q + dq <= q_max - margin, approached at
-    ``position_gain``) and joint-velocity limit (|dq| <= (v_max - margin) dt on every joint)."""
-    model = kinematics.model
-    bound = velocity_limit - SOLVER_MARGIN_RAD_S
-    return [
-        mink.ConfigurationLimit(model, gain=position_gain, min_distance_from_limits=SOLVER_MARGIN_RAD),
-        mink.VelocityLimit(model, {name: bound for name in JOINT_NAMES}),
-    ]
+class JointBoxLimit(mink.Limit):
+    """Joint-position and joint-velocity limits of hinge joints, as one box on dq:
+
+        lb = max(g (q_min + m - q), -(v_max - m_v) dt)
+        ub = min(g (q_max - m - q),  (v_max - m_v) dt)
+
+    the intersection of mink's ConfigurationLimit (gain g, ``min_distance_from_limits`` m)
+    and VelocityLimit (v_max - m_v), with m and m_v the solver margins above. Should q ever
+    lie outside its range by more than one tick of motion, ub = max(ub, lb) so that the box
+    stays non-empty and the joint returns at full speed instead of making the QP infeasible.
+    """
+
+    def __init__(self, kinematics: Kinematics, velocity_limit: float, position_gain: float = 0.95):
+        model = kinematics.model
+        self.lower = model.jnt_range[:, 0] + SOLVER_MARGIN_RAD
+        self.upper = model.jnt_range[:, 1] - SOLVER_MARGIN_RAD
+        self.speed = float(velocity_limit) - SOLVER_MARGIN_RAD_S
+        self.gain = float(position_gain)
+        self._eye = np.eye(model.nv)
+
+    def bounds(self, configuration: mink.Configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """(lb, ub) with lb <= dq <= ub."""
+        q = configuration.q
+        step = self.speed * dt
+        lb = np.maximum(self.gain * (self.lower - q), -step)
+        ub = np.minimum(self.gain * (self.upper - q), step)
+        return np.minimum(lb, np.maximum(ub, -step)), np.maximum(ub, lb)
+
+    def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> mink.Constraint:
+        lb, ub = self.bounds(configuration, dt)
+        return mink.Constraint(G=np.vstack([self._eye, -self._eye]), h=np.concatenate([ub, -lb]))
 
 
 class ObstacleDistanceLimit(mink.Limit):
@@ -55,8 +75,8 @@ class ObstacleDistanceLimit(mink.Limit):
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> mink.Constraint:
         measured = self.kinematics.obstacle_distances(self.obstacle)
         near = measured.distances < self.detection_distance
-        margin = np.where(near, measured.distances - self.min_distance, np.inf)
-        h = np.where(margin > 0, self.gain * margin, 0.0)
-        h[~near] = np.inf
+        h = np.full(len(near), np.inf)
+        margin = measured.distances[near] - self.min_distance
+        h[near] = self.gain * np.maximum(margin, 0.0)
         G = -measured.gradients * near[:, None]
         return mink.Constraint(G=G, h=h)

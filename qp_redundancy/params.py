@@ -121,6 +121,7 @@ class WeightedQpParams:
     position_limit_gain: float = spec(0.95, positive=True, maximum=1.0)
     collision_limit: Optional[CollisionLimitSpec] = spec(None)
     solver: str = spec("osqp")
+    solver_settings: dict[str, Any] = spec(factory=dict)
 
 
 @dataclass

@@ -165,6 +165,20 @@ def _save(fig: Any, path: Path) -> Path:
     return path
 
 
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(handle, "w") as stream:
+            stream.write(text)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
 def write_results(
     out_dir: Path, title: str, config: dict[str, Any], results: dict[str, dict[str, Any]],
     logs: dict[str, RunLog], partial: bool = False,

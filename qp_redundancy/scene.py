@@ -39,6 +39,7 @@ class Scene:
     obstacle_ids: dict[str, int]
     ee_site_id: int
     q0: np.ndarray
+    version: int = 0  # bumped whenever an obstacle moves or changes size
 
     @classmethod
     def load(cls, path: str | Path) -> "Scene":
@@ -51,11 +52,41 @@ class Scene:
         except ValueError as exc:  # MuJoCo reports XML and compile errors as ValueError.
             first_line = str(exc).strip().splitlines()[0] if str(exc).strip() else "invalid MJCF"
             raise SceneError(f"cannot compile scene {path}: {first_line}") from None
+        return cls.from_model(model, path)
+
+    @classmethod
+    def with_extra_cylinders(
+        cls, path: str | Path, positions: Sequence[Sequence[float]], radius: float = 0.05, half_height: float = 0.4
+    ) -> "Scene":
+        """The scene of ``path`` with vertical cylinders ``obstacle_extra_<k>`` added at
+        ``positions`` (centres, world frame), e.g. for scaling studies."""
+        spec = mujoco.MjSpec.from_file(str(path))
+        for k, pos in enumerate(positions):
+            geom = spec.worldbody.add_geom()
+            geom.name = f"{OBSTACLE_GEOM_PREFIX}extra_{k}"
+            geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
+            geom.size = [radius, half_height, 0.0]
+            geom.pos = list(pos)
+            geom.contype, geom.conaffinity = 2, 1
+            geom.rgba = [0.5, 0.5, 0.5, 1.0]
+        return cls.from_model(spec.compile(), Path(path))
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel, path: Path) -> "Scene":
+        """Collect the named geoms, the ``ee`` site and the ``init`` key of a compiled model."""
         names = [model.geom(i).name for i in range(model.ngeom)]
         arm = np.array([i for i, n in enumerate(names) if n.startswith(ARM_GEOM_PREFIX)], dtype=int)
         obstacles = {n: i for i, n in enumerate(names) if n.startswith(OBSTACLE_GEOM_PREFIX)}
         if arm.size == 0:
             raise SceneError(f"scene {path} has no arm collision geoms (names '{ARM_GEOM_PREFIX}*')")
+        primitive = {int(t) for t in (mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_CAPSULE,
+                                      mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_BOX,
+                                      mujoco.mjtGeom.mjGEOM_ELLIPSOID)}
+        for name, gid in obstacles.items():
+            if model.geom_bodyid[gid] != 0:
+                raise SceneError(f"scene {path}: obstacle geom '{name}' must belong to the worldbody")
+            if int(model.geom_type[gid]) not in primitive:
+                raise SceneError(f"scene {path}: obstacle geom '{name}' must be a sphere, capsule, cylinder, box or ellipsoid")
         ee = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, EE_SITE)
         if ee < 0:
             raise SceneError(f"scene {path} has no site named '{EE_SITE}'")
@@ -89,20 +120,27 @@ class Scene:
     ) -> None:
         """Place obstacle ``name`` at ``pos`` (world frame) and/or give it a new ``radius``.
 
-        The geom's bounding-sphere radius is updated too, so broad-phase culling stays exact.
+        The geom's bounding sphere and box are updated too, so broad-phase culling stays exact.
         """
         gid = self.obstacle_ids[name]
+        self.version += 1
         if pos is not None:
             self.model.geom_pos[gid] = np.asarray(pos, dtype=float)
         if radius is not None:
             self.model.geom_size[gid, 0] = float(radius)
             size = self.model.geom_size[gid]
-            if self.model.geom_type[gid] == mujoco.mjtGeom.mjGEOM_CYLINDER:
+            kind = self.model.geom_type[gid]
+            if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
                 self.model.geom_rbound[gid] = float(np.hypot(size[0], size[1]))
-            elif self.model.geom_type[gid] == mujoco.mjtGeom.mjGEOM_CAPSULE:
+                self.model.geom_aabb[gid, 3:] = (size[0], size[0], size[1])
+            elif kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
                 self.model.geom_rbound[gid] = float(size[0] + size[1])
-            else:
+                self.model.geom_aabb[gid, 3:] = (size[0], size[0], size[0] + size[1])
+            elif kind == mujoco.mjtGeom.mjGEOM_SPHERE:
                 self.model.geom_rbound[gid] = float(size[0])
+                self.model.geom_aabb[gid, 3:] = size[0]
+            else:
+                raise SceneError(f"obstacle '{name}': only cylinders, capsules and spheres can be resized")
 
     def apply_obstacles(self, overrides: Mapping[str, Mapping[str, object]]) -> None:
         """Apply ``{name: {"pos": [...], "radius": r}}`` overrides from a config."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Literal
 
 import mink
+import mujoco
 import numpy as np
 
 from .kinematics import Kinematics
@@ -41,16 +42,16 @@ class EndEffectorPositionTask(mink.FrameTask):
         self.kinematics = kinematics
         self.feedback_gain = float(gain)
         self.dt = float(dt)
+        self.set_target(mink.SE3.identity())
 
     def set_reference(self, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray) -> None:
         """Place the target for this tick (call after ``kinematics.update``)."""
         p = self.kinematics.ee_position()
         dt = self.dt
         step = dt * (velocity + 0.5 * dt * acceleration + self.feedback_gain * (position - p))
-        rotation = self.kinematics.data.site_xmat[self.kinematics.scene.ee_site_id].reshape(3, 3)
-        self.set_target(
-            mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(rotation), p + step)
-        )
+        pose = self.transform_target_to_world.wxyz_xyz  # updated in place, wxyz then xyz
+        mujoco.mju_mat2Quat(pose[:4], self.kinematics.data.site_xmat[self.kinematics.scene.ee_site_id])
+        pose[4:] = p + step
 
 
 class ObstacleDistanceTask(mink.Task):
@@ -74,6 +75,8 @@ class ObstacleDistanceTask(mink.Task):
         self.kinematics = kinematics
         self.obstacle = obstacle
         self.activation_distance = float(activation_distance)
+        self._silent = (np.zeros((rows, kinematics.scene.nv)), np.zeros(rows), 0.0)
+        self._step_scale = -self.cost * self.gain  # weighted error = -cost alpha e
 
     def _active(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         measured = self.kinematics.obstacle_distances(self.obstacle)
@@ -87,6 +90,16 @@ class ObstacleDistanceTask(mink.Task):
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
         active, _, gradients = self._active()
         return gradients * active[:, None]
+
+    def compute_qp_residual(self, configuration: mink.Configuration) -> tuple[np.ndarray, np.ndarray, float]:
+        """Error and Jacobian in one pass; a task with no geom in range adds nothing."""
+        active, distances, gradients = self._active()
+        if not active.any():
+            return self._silent
+        weighted_error = np.where(active, self._step_scale * (distances - self.activation_distance), 0.0)
+        weighted_jacobian = gradients * (self.cost * active)[:, None]
+        mu = self.lm_damping * float(weighted_error @ weighted_error) if self.lm_damping else 0.0
+        return weighted_jacobian, weighted_error, mu
 
 
 CriterionName = Literal["midpoint", "obstacle"]
@@ -137,3 +150,14 @@ class PostureTask(mink.PostureTask):
     def __init__(self, kinematics: Kinematics, target: np.ndarray, cost: float, gain: float, dt: float):
         super().__init__(kinematics.model, cost=cost, gain=unitless_gain(gain, dt))
         self.set_target(np.asarray(target, dtype=float))
+        model = kinematics.model
+        # With hinge and slide joints only, q - q* is the tangent difference and J = I.
+        self._plain = bool(np.all(np.isin(model.jnt_type, [mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE])))
+        self._weighted_jacobian = np.diag(self.cost)
+
+    def compute_qp_residual(self, configuration: mink.Configuration) -> tuple[np.ndarray, np.ndarray, float]:
+        """mink's residual, computed directly for hinge/slide arms: (diag(c), -c alpha (q - q*), mu)."""
+        if not self._plain:
+            return super().compute_qp_residual(configuration)
+        weighted_error = self.cost * (-self.gain * (configuration.q - self.target_q))
+        return self._weighted_jacobian, weighted_error, self.lm_damping * float(weighted_error @ weighted_error)

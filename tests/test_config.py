@@ -131,3 +131,9 @@ def test_console_script_prints_no_traceback(tmp_path) -> None:
                           capture_output=True, text=True, cwd=tmp_path)
     assert done.returncode == 2
     assert "Traceback" not in done.stderr and done.stderr.count("\n") == 1
+
+
+def test_scientific_notation_without_a_dot_is_a_number(tmp_path) -> None:
+    path = write(tmp_path, BASE)
+    path.write_text(path.read_text() + "dt: 1e-2\n")
+    assert load_experiment(path).dt == 0.01

@@ -38,7 +38,7 @@ class HierarchicalQpController(Controller):
     def reset(self, scene: Scene, q0: np.ndarray) -> None:
         self.stack = QpStack.build(scene, q0, self.params, self.dt)
         self.levels = [self.stack.split(level) for level in self.params.levels]
-        self.backends = [make_backend(self.params.solver) for _ in self.levels]
+        self.backends = [make_backend(self.params.solver, **self.params.solver_settings) for _ in self.levels]
 
     def __call__(self, state: State, reference: Reference) -> np.ndarray:
         return self.solve_levels(state, reference)[-1]
@@ -48,34 +48,40 @@ class HierarchicalQpController(Controller):
         stack, configuration, dt = self.stack, self.stack.configuration, self.dt
         stack.prepare(state, reference)
         nv = len(state.q)
+        lb, ub = stack.joint_box.bounds(configuration, dt)
         G_hard, h_hard = stack_inequalities(stack.hard_limits, configuration, dt)
-        kept_G, kept_h = [G_hard], [h_hard]
+        kept_G = [G_hard] if G_hard is not None else []
+        kept_h = [h_hard] if h_hard is not None else []
         equal_A: list[np.ndarray] = []
         equal_b: list[np.ndarray] = []
-        dq = np.zeros(nv)
         results: list[np.ndarray] = []
         for index, ((tasks, inequalities), backend) in enumerate(zip(self.levels, self.backends)):
-            n_slack = 0
-            if inequalities:
-                G_k, h_k = stack_inequalities(inequalities, configuration, dt)
-                n_slack = len(h_k)
-            P = np.zeros((nv + n_slack, nv + n_slack))
-            q = np.zeros(nv + n_slack)
-            P[:nv, :nv].flat[:: nv + 1] = self.params.damping
+            G_k, h_k = stack_inequalities(inequalities, configuration, dt)
+            n_slack = 0 if h_k is None else len(h_k)
+            n = nv + n_slack
+            P = np.zeros((n, n))
+            q = np.zeros(n)
+            P.flat[: nv * n : n + 1] = self.params.damping
             if tasks:
                 W, w, mu = stack_residuals(tasks, configuration)
                 P[:nv, :nv] += W.T @ W
-                P[:nv, :nv].flat[:: nv + 1] += mu
+                P.flat[: nv * n : n + 1] += mu
                 q[:nv] = -(w @ W)
-            rows = [np.hstack([G, np.zeros((len(G), n_slack))]) for G in kept_G]
-            bounds = list(kept_h)
+            rows, bounds = list(kept_G), list(kept_h)
             if n_slack:
-                P[nv:, nv:].flat[:: n_slack + 1] = self.params.slack_cost
+                P.flat[nv * n + nv :: n + 1] = self.params.slack_cost
+                rows = [np.hstack([G, np.zeros((len(G), n_slack))]) for G in rows]
                 rows.append(np.hstack([G_k, -np.eye(n_slack)]))
                 bounds.append(h_k)
-            A = np.hstack([np.vstack(equal_A), np.zeros((sum(len(a) for a in equal_A), n_slack))]) if equal_A else None
+            G = np.vstack(rows) if rows else None
+            h = np.concatenate(bounds) if bounds else None
+            A = np.vstack(equal_A) if equal_A else None
+            if A is not None and n_slack:
+                A = np.hstack([A, np.zeros((len(A), n_slack))])
             b = np.concatenate(equal_b) if equal_b else None
-            solution = backend.solve(P, q, np.vstack(rows), np.concatenate(bounds), A, b)
+            box_lb = np.concatenate([lb, np.full(n_slack, -np.inf)]) if n_slack else lb
+            box_ub = np.concatenate([ub, np.full(n_slack, np.inf)]) if n_slack else ub
+            solution = backend.solve(P, q, G, h, A, b, lb=box_lb, ub=box_ub)
             if not solution.found:
                 fallback = "zero velocity" if index == 0 else f"level {index} solution"
                 self._report(state, "solver_failure", f"hierarchical QP level {index + 1}: {solution.status}; {fallback}")

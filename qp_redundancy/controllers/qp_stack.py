@@ -9,7 +9,7 @@ import mink
 import numpy as np
 
 from ..kinematics import Kinematics
-from ..limits import ObstacleDistanceLimit, joint_limits
+from ..limits import JointBoxLimit, ObstacleDistanceLimit
 from ..params import (
     EePositionSpec, ObstacleDistanceSpec, PostureSpec, TaskSpec, WeightedQpParams, YCriterionSpec,
 )
@@ -58,32 +58,39 @@ def stack_residuals(tasks: list[mink.Task], configuration: mink.Configuration) -
     return W, w, float(sum(r[2] for r in residuals))
 
 
-def stack_inequalities(limits: list[mink.Limit], configuration: mink.Configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """(G, h) of every limit stacked, G dq <= h."""
+def stack_inequalities(
+    limits: list[mink.Limit], configuration: mink.Configuration, dt: float
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(G, h) of every limit stacked, G dq <= h; (None, None) for no limits."""
+    if not limits:
+        return None, None
     constraints = [limit.compute_qp_inequalities(configuration, dt) for limit in limits]
     return np.vstack([c.G for c in constraints]), np.concatenate([c.h for c in constraints])
 
 
 @dataclass
 class QpStack:
-    """The named objectives of one QP controller and its always-on hard limits."""
+    """The named objectives of one QP controller and its always-on hard limits: the joint
+    box (position and speed) and the optional collision limit rows."""
 
     kinematics: Kinematics
     objectives: dict[str, mink.Task | mink.Limit]
+    joint_box: JointBoxLimit
     hard_limits: list[mink.Limit]
 
     @classmethod
     def build(cls, scene: Scene, q0: np.ndarray, params: WeightedQpParams, dt: float) -> "QpStack":
         kinematics = Kinematics(scene, mink.Configuration(scene.model, q0), distance_cutoff(params))
         objectives = {name: build_objective(kinematics, spec, dt, q0) for name, spec in params.tasks.items()}
-        hard: list[mink.Limit] = joint_limits(kinematics, params.velocity_limit, params.position_limit_gain)
+        box = JointBoxLimit(kinematics, params.velocity_limit, params.position_limit_gain)
+        hard: list[mink.Limit] = []
         if params.collision_limit is not None:
             c = params.collision_limit
             hard += [
                 ObstacleDistanceLimit(kinematics, name, c.min_distance, c.detection_distance, c.gain)
                 for name in scene.obstacle_ids
             ]
-        return cls(kinematics, objectives, hard)
+        return cls(kinematics, objectives, box, hard)
 
     @property
     def configuration(self) -> mink.Configuration:

@@ -34,7 +34,7 @@ class WeightedQpController(Controller):
         self.stack = QpStack.build(scene, q0, self.params, self.dt)
         self.tasks, inequalities = self.stack.split(list(self.params.tasks))
         self.limits = self.stack.hard_limits + inequalities
-        self.backend = make_backend(self.params.solver)
+        self.backend = make_backend(self.params.solver, **self.params.solver_settings)
 
     def __call__(self, state: State, reference: Reference) -> np.ndarray:
         stack, configuration = self.stack, self.stack.configuration
@@ -43,7 +43,8 @@ class WeightedQpController(Controller):
         H = W.T @ W
         H.flat[:: H.shape[0] + 1] += self.params.damping + mu
         G, h = stack_inequalities(self.limits, configuration, self.dt)
-        solution = self.backend.solve(H, -(w @ W), G, h)
+        lb, ub = stack.joint_box.bounds(configuration, self.dt)
+        solution = self.backend.solve(H, -(w @ W), G, h, lb=lb, ub=ub)
         if not solution.found:
             self._report(state, "solver_failure", f"weighted QP: {solution.status}; zero velocity")
             return np.zeros(len(state.q))

@@ -29,14 +29,17 @@ class QpBackend(abc.ABC):
         h: np.ndarray | None = None,
         A: np.ndarray | None = None,
         b: np.ndarray | None = None,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
     ) -> QpSolution:
-        """Solve min 1/2 x'Px + q'x s.t. Gx <= h, Ax = b (dense inputs; h may hold +inf)."""
+        """Solve min 1/2 x'Px + q'x s.t. Gx <= h, Ax = b, lb <= x <= ub (dense inputs; h and
+        ub may hold +inf, lb -inf)."""
 
 
 def checked(x: np.ndarray | None, status: str, solved: bool) -> QpSolution:
     """A solution is accepted only when the solver says solved and every entry is finite."""
     if not solved or x is None:
         return QpSolution(None, False, status)
-    if not np.all(np.isfinite(x)):
+    if not np.isfinite(x).all():
         return QpSolution(None, False, f"{status} (non-finite solution)")
     return QpSolution(np.array(x, dtype=float), True, status)

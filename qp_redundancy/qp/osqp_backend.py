@@ -1,9 +1,10 @@
-"""OSQP with one persistent workspace and a fixed dense sparsity pattern.
+"""OSQP with one persistent workspace and a fixed sparsity pattern.
 
-The pattern of P (upper triangle) and of the stacked constraint matrix [G; A] is dense and
-fixed at the first solve; later solves only write the new numbers into the workspace
-(``update``) and start from the previous primal-dual solution. A change in the problem's
-shape is the only thing that triggers a new setup.
+OSQP solves min 1/2 x'Px + q'x s.t. l <= Cx <= u. Here C stacks the box rows (identity, when
+bounds are given), the inequality rows G and the equality rows A. The pattern of P (its dense
+upper triangle) and of C (identity block, dense G and A blocks) is fixed at the first solve;
+later solves write the new numbers straight into the workspace and start from the previous
+primal-dual solution. Only a change of the problem's shape triggers a new setup.
 """
 
 from __future__ import annotations
@@ -15,82 +16,90 @@ import scipy.sparse as sp
 from .base import QpBackend, QpSolution, checked
 
 DEFAULT_SETTINGS: dict[str, object] = {
-    "eps_abs": 1e-7,
-    "eps_rel": 1e-7,
+    "eps_abs": 1e-8,
+    "eps_rel": 1e-8,
     "max_iter": 20000,
     # OSQP prints a line on every solve whose polishing finds no active set, whatever
-    # `verbose` says; limits keep a margin larger than the tolerance instead.
+    # `verbose` says; the limits keep a margin larger than the tolerance instead.
     "polishing": False,
     "verbose": False,
     "warm_starting": True,
+    # A fixed interval (the default 0 adapts rho on measured time) keeps runs repeatable.
+    "adaptive_rho_interval": 25,
 }
-_INFINITY = 1e30
+_INFINITY = 1e30  # OSQP's infinity
+_SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
 
 
-def dense_pattern_csc(values: np.ndarray, upper_triangle: bool = False) -> sp.csc_matrix:
-    """A CSC matrix holding every entry of ``values`` (or of its upper triangle) explicitly,
-    zeros included, so that later numeric updates never change the pattern."""
-    rows, cols = values.shape
-    if upper_triangle:
-        indices = np.concatenate([np.arange(j + 1) for j in range(cols)])
-        indptr = np.concatenate([[0], np.cumsum(np.arange(1, cols + 1))])
-    else:
-        indices = np.tile(np.arange(rows), cols)
-        indptr = np.arange(0, rows * cols + 1, rows)
-    matrix = sp.csc_matrix(
-        (np.ones(len(indices)), indices.astype(np.int64), indptr.astype(np.int64)), shape=(rows, cols)
-    )
-    matrix.data = _pattern_values(values, upper_triangle)
-    return matrix
-
-
-def _pattern_values(values: np.ndarray, upper_triangle: bool) -> np.ndarray:
-    if upper_triangle:
-        rows, cols = np.triu_indices(values.shape[0])
-        order = np.lexsort((rows, cols))  # column-major, as CSC stores them
-        return values[rows[order], cols[order]]
-    return values.ravel(order="F")
+def upper_triangle_order(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) of an n x n upper triangle in CSC order (column by column)."""
+    cols = np.concatenate([np.full(j + 1, j) for j in range(n)])
+    rows = np.concatenate([np.arange(j + 1) for j in range(n)])
+    return rows, cols
 
 
 class OsqpBackend(QpBackend):
     def __init__(self, **settings: object):
         self.settings = {**DEFAULT_SETTINGS, **settings}
-        self._solver: osqp.OSQP | None = None
-        self._shape: tuple[int, int] | None = None
-        self._upper_order: np.ndarray | None = None
+        self._workspace = None  # the extension's solver object behind osqp.OSQP
+        self._key: tuple[int, int, int, bool] | None = None
 
-    def _stack(self, n, G, h, A, b):
-        blocks, lower, upper = [], [], []
-        if G is not None and len(G):
-            blocks.append(G)
-            lower.append(np.full(len(h), -_INFINITY))
-            upper.append(np.minimum(h, _INFINITY))
-        if A is not None and len(A):
-            blocks.append(A)
-            lower.append(b)
-            upper.append(b)
-        if not blocks:
-            return np.zeros((0, n)), np.zeros(0), np.zeros(0)
-        return np.vstack(blocks), np.concatenate(lower), np.concatenate(upper)
-
-    def solve(self, P, q, G=None, h=None, A=None, b=None) -> QpSolution:
+    def solve(self, P, q, G=None, h=None, A=None, b=None, lb=None, ub=None) -> QpSolution:
         n = len(q)
-        C, lower, upper = self._stack(n, G, h, A, b)
-        shape = (n, C.shape[0])
-        if self._solver is None or shape != self._shape:
-            self._setup(P, q, C, lower, upper)
-            self._shape = shape
+        m_ineq = 0 if G is None else len(G)
+        m_eq = 0 if A is None else len(A)
+        box = lb is not None or ub is not None
+        key = (n, m_ineq, m_eq, box)
+        if key != self._key:
+            self._allocate(key)
+        # Fill the preallocated numbers: rows of C are [box | G | A], bounds alike.
+        first = n if box else 0
+        C, l, u = self._C, self._l, self._u
+        if box:
+            l[:n] = -_INFINITY if lb is None else np.maximum(lb, -_INFINITY)
+            u[:n] = _INFINITY if ub is None else np.minimum(ub, _INFINITY)
+        if m_ineq:
+            C[first : first + m_ineq] = G
+            np.minimum(h, _INFINITY, out=u[n if box else 0 :][:m_ineq])
+        if m_eq:
+            C[first + m_ineq :] = A
+            l[first + m_ineq :] = b
+            u[first + m_ineq :] = b
+        if self._workspace is None:
+            self._setup(P, q, C.T[self._C_mask.T])
         else:
-            self._solver.update(
-                Px=_pattern_values(P, True), Ax=C.ravel(order="F"), q=q, l=lower, u=upper
-            )
-        result = self._solver.solve(raise_error=False)
-        status = str(result.info.status)
-        return checked(result.x, status, result.info.status_val == osqp.SolverStatus.OSQP_SOLVED)
+            self._workspace.update_data_vec(q=q, l=l, u=u)
+            # A box alone never changes C; otherwise write C's pattern entries column-major.
+            values = C.T[self._C_mask.T] if m_ineq or m_eq else None
+            self._workspace.update_data_mat(P_x=P[self._triu], P_i=None, A_x=values, A_i=None)
+        self._workspace.solve()
+        info = self._workspace.info
+        return checked(self._workspace.solution.x, str(info.status), info.status_val == _SOLVED)
 
-    def _setup(self, P, q, C, lower, upper) -> None:
-        self._solver = osqp.OSQP()
-        self._solver.setup(
-            dense_pattern_csc(P, upper_triangle=True), q, dense_pattern_csc(C), lower, upper,
-            **self.settings,
-        )
+    def _allocate(self, key: tuple[int, int, int, bool]) -> None:
+        """Buffers and the fixed pattern for a new problem shape; the next solve sets up."""
+        n, m_ineq, m_eq, box = key
+        m = (n if box else 0) + m_ineq + m_eq
+        self._C = np.zeros((m, n))
+        self._C_mask = np.ones((m, n), dtype=bool)
+        if box:
+            self._C[:n] = np.eye(n)
+            self._C_mask[:n] = np.eye(n, dtype=bool)
+        self._l = np.full(m, -_INFINITY)
+        self._u = np.full(m, _INFINITY)
+        self._triu = upper_triangle_order(n)
+        self._key = key
+        self._workspace = None
+
+    def _setup(self, P, q, values) -> None:
+        n = len(q)
+        rows, cols = self._triu
+        P_csc = sp.csc_matrix((P[rows, cols], rows, np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])), shape=(n, n))
+        mask = self._C_mask
+        row_index = np.concatenate([np.flatnonzero(mask[:, j]) for j in range(n)])
+        indptr = np.concatenate([[0], np.cumsum(mask.sum(axis=0))])
+        C_csc = sp.csc_matrix((values, row_index, indptr), shape=mask.shape)
+        wrapper = osqp.OSQP()
+        wrapper.setup(P_csc, q, C_csc, self._l, self._u, **self.settings)
+        self._wrapper = wrapper  # keeps the workspace alive
+        self._workspace = wrapper._solver

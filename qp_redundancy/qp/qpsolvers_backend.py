@@ -17,13 +17,13 @@ class QpsolversBackend(QpBackend):
         self.solver = solver
         self.settings = settings
 
-    def solve(self, P, q, G=None, h=None, A=None, b=None) -> QpSolution:
+    def solve(self, P, q, G=None, h=None, A=None, b=None, lb=None, ub=None) -> QpSolution:
         if G is not None:
             finite = np.isfinite(h)  # not every backend accepts +inf bounds
             G, h = (G[finite], h[finite]) if finite.any() else (None, None)
         try:
             result = qpsolvers.solve_problem(
-                qpsolvers.Problem(P, q, G, h, A, b), solver=self.solver, **self.settings
+                qpsolvers.Problem(P, q, G, h, A, b, lb, ub), solver=self.solver, **self.settings
             )
         except Exception as exc:  # a backend's own error is a failed solve, not a crash
             return QpSolution(None, False, f"{type(exc).__name__}: {exc}")

@@ -1,0 +1,49 @@
+"""The persistent OSQP backend against the naive mink path, and the bench command."""
+
+from __future__ import annotations
+
+import json
+
+from qp_redundancy.bench import NaiveMinkWeightedQp, interleaved_run
+from qp_redundancy.cli import main
+from qp_redundancy.config import load_experiment
+from qp_redundancy.controllers import WeightedQpController
+from qp_redundancy.runner import build_scene, build_trajectory
+from tests.helpers import ROOT
+
+TIGHT = {"eps_abs": 1e-10, "eps_rel": 1e-10}
+
+
+def test_persistent_backend_equals_naive_mink_path_on_every_tick() -> None:
+    """Same tasks, limits and solver settings: the warm-started persistent workspace and a
+    fresh mink.solve_ik problem every tick give the same joint velocities to 1e-6 rad/s on
+    every tick of the comparison experiment (the loop driven by the persistent one)."""
+    experiment = load_experiment(ROOT / "experiments" / "compare.yaml",
+                                 [f"controllers.weighted_qp.solver_settings={json.dumps(TIGHT)}"])
+    params = experiment.controllers["weighted_qp"].params
+    assert params.solver_settings == TIGHT
+    controllers = {
+        "weighted_qp": (WeightedQpController(experiment.dt, params), build_scene(experiment)),
+        "naive_mink_osqp": (NaiveMinkWeightedQp(experiment.dt, params), build_scene(experiment)),
+    }
+    ticks = int(round(build_trajectory(experiment).duration / experiment.dt)) + 1
+    timings, deviation = interleaved_run(controllers, "weighted_qp", experiment, ticks)
+    assert len(timings["naive_mink_osqp"].samples_us) == ticks == 2101
+    assert deviation <= 1e-6
+    assert not controllers["weighted_qp"][0].events and not controllers["naive_mink_osqp"][0].events
+
+
+def test_bench_command_prints_and_writes_every_figure(tmp_path, capsys) -> None:
+    out = tmp_path / "bench.json"
+    assert main(["bench", str(ROOT / "experiments" / "compare.yaml"), "--ticks", "40", "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "naive_mink_osqp" in printed and "targets" in printed
+    figures = json.loads(out.read_text())
+    assert set(figures["controllers"]) == {"pinv_midpoint", "pinv_obstacle", "weighted_qp", "hierarchical_qp", "safety_first_qp"}
+    for row in figures["controllers"].values():
+        assert row["median_us"] > 0 and row["p99_us"] >= row["median_us"]
+    assert set(figures["scaling_us"]) == {"2", "8", "32"}
+    assert figures["naive_mink_osqp"]["median_us"] > 0 and figures["pseudoinverse"]["median_us"] > 0
+    assert figures["compare_wall_s"] > 0
+    assert set(figures["targets"]) == {"weighted_vs_pseudoinverse", "naive_vs_weighted",
+                                       "hierarchical_vs_weighted", "scaling_32_vs_2"}
