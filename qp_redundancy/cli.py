@@ -22,6 +22,15 @@ def _parser() -> argparse.ArgumentParser:
                      help="override a config value (YAML syntax); repeatable")
     run.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>/)")
     run.add_argument("--quiet", action="store_true", help="print only the summary")
+    sweep = commands.add_parser("sweep", help="run a parameter sweep over a base experiment")
+    sweep.add_argument("config", type=Path, help="sweep YAML")
+    sweep.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+                       help="override a value of the base experiment; repeatable")
+    sweep.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>/)")
+    sweep.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
+    sweep.add_argument("--force", action="store_true", help="recompute points already in the cache")
+    report = commands.add_parser("report", help="(re)write report.md of a results folder")
+    report.add_argument("results", type=Path, help="a folder written by run or sweep")
     bench = commands.add_parser("bench", help="time the controllers of an experiment (default: the comparison)")
     bench.add_argument("config", type=Path, nargs="?", default=Path("experiments/compare.yaml"))
     bench.add_argument("--ticks", type=int, default=None, help="ticks to time (default: the whole run)")
@@ -45,6 +54,31 @@ def _run(args: argparse.Namespace) -> int:
     return 130 if result.interrupted else 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from .sweep import load_sweep, print_progress, run_sweep, write_sweep_results
+
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers", "--workers", f"expected a positive number of workers, got {args.workers}")
+    sweep = load_sweep(args.config, args.overrides)
+    out_dir = args.out or Path("results") / sweep.name
+    outcome = run_sweep(sweep, out_dir, args.workers, args.force, print_progress)
+    markdown = write_sweep_results(outcome, out_dir)
+    print(markdown)
+    print(f"results written to {out_dir}/", file=sys.stderr)
+    return 130 if outcome.interrupted else 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from .results_report import ReportError, write_report
+
+    try:
+        path = write_report(args.results)
+    except ReportError as exc:
+        raise ConfigError(str(args.results), "", str(exc).split(": ", 1)[-1]) from None
+    print(f"wrote {path}")
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     import json
 
@@ -66,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.getLogger("qp_redundancy.runner").setLevel(logging.ERROR)
     args = _parser().parse_args(argv)
     try:
-        return {"run": _run, "bench": _bench}[args.command](args)
+        return {"run": _run, "sweep": _sweep, "report": _report, "bench": _bench}[args.command](args)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

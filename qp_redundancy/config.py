@@ -6,8 +6,10 @@ dotted key and what was expected; nothing is run or written before the whole fil
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import difflib
+import fnmatch
 import math
 import re
 import typing
@@ -309,6 +311,38 @@ def parse_value(text: str) -> Any:
     return yaml_load(text)
 
 
+def set_path(raw: dict[str, Any], path: str, value: Any, source: str) -> None:
+    """Set dotted ``path`` in a raw mapping to ``value``, creating missing mappings. A segment
+    with glob characters (``controllers.*.k1``) applies to every existing key it matches; one
+    with braces (``tasks.avoid_{red,green}.cost``) to each alternative, created if missing."""
+    parts = path.split(".")
+    nodes = [raw]
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        following = []
+        for node in nodes:
+            braces = re.fullmatch(r"(.*)\{([^{}]*)\}(.*)", part)
+            if braces:
+                keys = [f"{braces[1]}{alt}{braces[3]}" for alt in braces[2].split(",")]
+            elif any(c in part for c in "*?["):
+                keys = [k for k in node if fnmatch.fnmatchcase(str(k), part)]
+                if not keys:
+                    raise ConfigError(source, ".".join(parts[: i + 1]), f"matches no key (has: {', '.join(map(str, node)) or 'none'})")
+            else:
+                keys = [part]
+            for key in keys:
+                if last:
+                    node[key] = copy.deepcopy(value)
+                    continue
+                child = node.get(key)
+                if child is None:
+                    child = node[key] = {}
+                if not isinstance(child, dict):
+                    raise ConfigError(source, ".".join(parts[: i + 1]), f"is not a mapping, cannot set '{path}'")
+                following.append(child)
+        nodes = following
+
+
 def apply_overrides(raw: dict[str, Any], overrides: list[str], source: str) -> dict[str, Any]:
     """Apply ``key.path=value`` (value in YAML) overrides to a raw config mapping."""
     for item in overrides:
@@ -319,17 +353,23 @@ def apply_overrides(raw: dict[str, Any], overrides: list[str], source: str) -> d
             value = parse_value(text)
         except yaml.YAMLError:
             raise ConfigError(source, path, f"--set value is not valid YAML: {text!r}") from None
-        node = raw
-        parts = path.split(".")
-        for i, part in enumerate(parts[:-1]):
-            child = node.get(part)
-            if child is None:
-                child = node[part] = {}
-            if not isinstance(child, dict):
-                raise ConfigError(source, ".".join(parts[: i + 1]), f"is not a mapping, cannot set '{path}'")
-            node = child
-        node[parts[-1]] = value
+        set_path(raw, path, value, source)
     return raw
+
+
+def read_yaml(path: Path) -> Any:
+    """The YAML document at ``path``; a missing file or bad YAML is a ConfigError."""
+    source = str(path)
+    if not path.is_file():
+        raise ConfigError(source, "", "file not found")
+    try:
+        return yaml_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark else "YAML"
+        raise ConfigError(source, "", f"not valid YAML ({where}: {getattr(exc, 'problem', exc)})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(source, "", "not a text file") from None
 
 
 def _resolve_scene(scene: str, config_dir: Path) -> Path:
@@ -382,22 +422,12 @@ def experiment_from_dict(raw: Any, source: str = "<dict>", config_dir: Path | No
 def load_experiment(path: str | Path, overrides: list[str] | None = None) -> Experiment:
     """Read, override and validate an experiment file."""
     path = Path(path)
-    source = str(path)
-    if not path.is_file():
-        raise ConfigError(source, "", "file not found")
-    try:
-        raw = yaml_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark else "YAML"
-        raise ConfigError(source, "", f"not valid YAML ({where}: {getattr(exc, 'problem', exc)})") from None
-    except UnicodeDecodeError:
-        raise ConfigError(source, "", "not a text file") from None
+    raw = read_yaml(path)
     if raw is None:
         raw = {}
     if isinstance(raw, dict):
-        raw = apply_overrides(raw, overrides or [], source)
-    return experiment_from_dict(raw, source, path.parent)
+        raw = apply_overrides(raw, overrides or [], str(path))
+    return experiment_from_dict(raw, str(path), path.parent)
 
 
 def params_from_kwargs(kind: str, kwargs: dict[str, Any]) -> Any:

@@ -44,12 +44,35 @@ def periods_completed(log: RunLog) -> int:
     return sum(1 for t in ends if t < first_failure)
 
 
+def per_period(log: RunLog) -> list[dict[str, float]]:
+    """For every full PB -> PA -> PB cycle k: its largest end-effector error and its smallest
+    clearance (ticks from the cycle's start to its end)."""
+    error = np.linalg.norm(log.error, axis=1)
+    clearance = log.distances.reshape(log.ticks, -1).min(axis=1)
+    rows = []
+    for k, end in enumerate(log.trajectory.period_end_times(), start=1):
+        first, last = int(round((end - 2 * log.trajectory.leg_time) / log.dt)), int(round(end / log.dt))
+        if last >= log.ticks:
+            break
+        rows.append({"period": k, "ee_error_max_m": float(error[first : last + 1].max()),
+                     "min_clearance_m": float(clearance[first : last + 1].min())})
+    return rows
+
+
+def slope(values: list[float]) -> float:
+    """Least-squares slope of ``values`` against their index (0 for fewer than two)."""
+    if len(values) < 2:
+        return 0.0
+    return float(np.polyfit(np.arange(len(values)), values, 1)[0])
+
+
 def compute_metrics(log: RunLog) -> dict[str, Any]:
     """The figures of one run, as plain JSON-ready values."""
     error = np.linalg.norm(log.error, axis=1)
     obstacles = list(log.scene.obstacle_ids)
     by_obstacle = log.distances.min(axis=(0, 1))
     arrivals = arrival_ticks(log)
+    periods = per_period(log)
     return {
         "ee_error_max_m": float(error.max()),
         "ee_error_rms_m": float(np.sqrt(np.mean(error**2))),
@@ -67,5 +90,8 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
         "solver_failures": sum(1 for e in log.events if e.kind == "solver_failure"),
         "periods_completed": periods_completed(log),
         "ticks": log.ticks,
+        "ee_error_growth_m_per_period": slope([p["ee_error_max_m"] for p in periods]),
+        "clearance_change_m_per_period": slope([p["min_clearance_m"] for p in periods]),
+        "per_period": periods,
         "events": [e.as_dict() for e in log.events],
     }

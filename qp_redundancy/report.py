@@ -31,6 +31,8 @@ SUMMARY_ROWS: list[tuple[str, str, float, str]] = [
     ("tick_time_p99_us", "tick time p99 (us)", 1, "{:.0f}"),
     ("solver_failures", "solver failures", 1, "{:d}"),
     ("periods_completed", "periods completed", 1, "{:d}"),
+    ("ee_error_growth_m_per_period", "EE error growth per period (um)", 1e6, "{:+.4f}"),
+    ("clearance_change_m_per_period", "clearance change per period (mm)", 1e3, "{:+.4f}"),
     ("ticks", "ticks", 1, "{:d}"),
 ]
 
@@ -38,7 +40,7 @@ SUMMARY_ROWS: list[tuple[str, str, float, str]] = [
 def _cell(metrics: dict[str, Any], key: str, scale: float, fmt: str) -> str:
     if key == "endpoint_error_max_m":
         value = max(metrics["endpoint_errors_m"], default=float("nan"))
-    elif key.startswith("clearance_"):
+    elif key in ("clearance_red", "clearance_green"):
         value = metrics["min_clearance_by_obstacle_m"].get(f"obstacle_{key[10:]}", float("nan"))
     else:
         value = metrics[key]
@@ -156,6 +158,65 @@ def plot_runs(logs: dict[str, RunLog], out_dir: Path) -> list[Path]:
     return paths
 
 
+def plot_periods(results: dict[str, dict[str, Any]], out_dir: Path) -> Path | None:
+    """periods.png: per full cycle, the largest error and the smallest clearance."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not any(m.get("per_period") for m in results.values()):
+        return None
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    for name, metrics in results.items():
+        rows = metrics.get("per_period", [])
+        periods = [r["period"] for r in rows]
+        top.plot(periods, [r["ee_error_max_m"] * 1e3 for r in rows], ".-", label=name, lw=0.9)
+        bottom.plot(periods, [r["min_clearance_m"] * 1e2 for r in rows], ".-", label=name, lw=0.9)
+    top.set_ylabel("max EE error (mm)")
+    top.set_yscale("log")
+    bottom.set_ylabel("min clearance (cm)")
+    bottom.axhline(0.0, color="k", lw=0.8)
+    bottom.set_xlabel("period")
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
+    top.legend(fontsize=8, ncol=2)
+    fig.suptitle("Per period: largest tracking error and smallest clearance")
+    return _save(fig, out_dir / "periods.png")
+
+
+def per_period_table(results: dict[str, dict[str, Any]], every: int | None = None) -> str:
+    """Markdown: a row per period (every ``every``-th, first and last kept, for long runs)."""
+    names = [n for n in results if results[n].get("per_period")]
+    if not names:
+        return ""
+    count = max(len(results[n]["per_period"]) for n in names)
+    every = every or (1 if count <= 20 else 10)
+    keep = sorted({0, count - 1, *range(every - 1, count, every)})
+    header = "| period | " + " | ".join(f"{n} err (mm) | {n} clr (cm)" for n in names) + " |"
+    lines = [header, "|---|" + "---|---|" * len(names)]
+    for index in keep:
+        cells = []
+        for n in names:
+            rows = results[n]["per_period"]
+            if index < len(rows):
+                cells += [f"{rows[index]['ee_error_max_m'] * 1e3:.4f}", f"{rows[index]['min_clearance_m'] * 1e2:.2f}"]
+            else:
+                cells += ["", ""]
+        lines.append(f"| {index + 1} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def per_period_csv(results: dict[str, dict[str, Any]]) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer)
+    writer.writerow(["controller", "period", "ee_error_max_m", "min_clearance_m"])
+    for name, metrics in results.items():
+        for row in metrics.get("per_period", []):
+            writer.writerow([name, row["period"], f"{row['ee_error_max_m']:.9g}", f"{row['min_clearance_m']:.9g}"])
+    return buffer.getvalue()
+
+
 def _save(fig: Any, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
@@ -196,8 +257,13 @@ def write_results(
         for name, log in logs.items():
             (staging / f"timeseries_{name}.csv").write_text(timeseries_csv(log))
         plot_runs(logs, staging)
+        plot_periods(results, staging)
+        (staging / "per_period.csv").write_text(per_period_csv(results))
         summary = summary_markdown(title + (" (partial)" if partial else ""), results, logs)
         (staging / "summary.md").write_text(summary)
+        from .results_report import render_report
+
+        (staging / "report.md").write_text(render_report(staging))
         if out_dir.exists():
             retired = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=out_dir.parent))
             os.replace(out_dir, retired / "previous")

@@ -1,4 +1,4 @@
-"""Strict task priorities: a sequence of QPs, each keeping what the levels above achieved."""
+"""Strict task priorities: a sequence of QPs, each moving only in what the levels above leave free."""
 
 from __future__ import annotations
 
@@ -9,24 +9,45 @@ from ..qp import make_backend
 from ..scene import Scene
 from ..state import Reference, State
 from .base import Controller
-from .qp_stack import QpStack, stack_inequalities, stack_residuals
+from .qp_stack import stack_inequalities, stack_residuals, QpStack
+
+# Directions along which the stacked (unit-row) task Jacobians above have a singular value
+# below this count as free: moving there changes a higher task by less than 1e-6 |dz|.
+NULL_SPACE_TOLERANCE = 1e-6
+
+
+def unit_row_gram(rows: np.ndarray) -> np.ndarray:
+    """R^T R of ``rows`` with every non-zero row scaled to unit length (zero rows dropped)."""
+    squared = np.einsum("ij,ij->i", rows, rows)
+    inverse = np.divide(1.0, squared, out=np.zeros_like(squared), where=squared > 0)
+    return (rows.T * inverse) @ rows
+
+
+def null_space(gram: np.ndarray) -> np.ndarray:
+    """An orthonormal basis N (nv x r) of the null space of R, given gram = R^T R: the
+    eigenvectors whose eigenvalues (R's squared singular values) are below the tolerance^2."""
+    eigenvalues, vectors = np.linalg.eigh(gram)  # ascending
+    return vectors[:, eigenvalues < NULL_SPACE_TOLERANCE**2]
 
 
 class HierarchicalQpController(Controller):
-    """Level k (k = 1..K, in the order of ``levels``) solves, over x = (dq, s),
+    """Level k (in the order of ``levels``) moves only in the null space of every soft task
+    above: dq = dq*_{k-1} + N_{k-1} z, N_{k-1} an orthonormal basis of the null space of the
+    stacked (row-normalised) Jacobians W_i of the soft tasks of levels 1..k-1, and solves
 
-        min  ||W_k dq - w_k||^2 + lambda ||dq||^2 + c_s ||s||^2
-        s.t. hard limits                              G_0 dq <= h_0
-             every soft task i of a level above       W_i dq = W_i dq*_{k-1}
-             every inequality task j of a level above G_j dq <= h_j + s*_j
-             this level's inequality tasks            G_k dq - s <= h_k
+        min_z,s  ||W_k (dq*_{k-1} + N z) - w_k||^2 + lambda ||z||^2 + c_s ||s||^2
+        s.t.     lb <= dq*_{k-1} + N z <= ub                     (joint position and speed)
+                 G_0 (dq*_{k-1} + N z) <= h_0                     (optional collision limit)
+                 G_j (dq*_{k-1} + N z) <= h_j + s*_j  for every inequality task j above
+                 G_k (dq*_{k-1} + N z) - s <= h_k     for this level's inequality tasks
 
-    with dq*_{k-1} the previous level's solution and s*_j = max(0, G_j dq*_j - h_j) the slack
-    its own level could not avoid. A level that cannot meet its tasks is thus solved in the
-    least-squares sense, and no higher level is ever relaxed: the previous level's solution is
-    always feasible for the next. qdot = dq*_K / dt. Each level has its own persistent QP
-    backend. If a level fails, the previous level's solution (zero velocity for the first)
-    is commanded and the tick reported.
+    with s*_j = max(0, G_j dq*_j - h_j) the slack level j could not avoid. The task velocity
+    W_i dq of every higher soft task is thus kept exactly (to the null-space tolerance), no
+    higher inequality is ever relaxed, and a level that cannot meet its own tasks is solved in
+    the least-squares sense: z = 0 is always feasible. Once the null space is empty, lower
+    levels cannot act. qdot = dq*_K / dt. Each level has its own persistent QP backend; if a
+    level fails, the previous level's solution (zero velocity for the first) is commanded and
+    the tick reported.
     """
 
     type_name = "hierarchical_qp"
@@ -39,6 +60,7 @@ class HierarchicalQpController(Controller):
         self.stack = QpStack.build(scene, q0, self.params, self.dt)
         self.levels = [self.stack.split(level) for level in self.params.levels]
         self.backends = [make_backend(self.params.solver, **self.params.solver_settings) for _ in self.levels]
+        self._eye = np.eye(scene.nv)
 
     def __call__(self, state: State, reference: Reference) -> np.ndarray:
         return self.solve_levels(state, reference)[-1]
@@ -50,13 +72,19 @@ class HierarchicalQpController(Controller):
         nv = len(state.q)
         lb, ub = stack.joint_box.bounds(configuration, dt)
         G_hard, h_hard = stack_inequalities(stack.hard_limits, configuration, dt)
-        kept_G = [G_hard] if G_hard is not None else []
-        kept_h = [h_hard] if h_hard is not None else []
-        equal_A: list[np.ndarray] = []
-        equal_b: list[np.ndarray] = []
+        kept_G = [] if G_hard is None else [G_hard]
+        kept_h = [] if h_hard is None else [h_hard]
+        gram = np.zeros((nv, nv))  # of the unit task rows of the levels so far
+        dq = np.zeros(nv)
+        N = self._eye  # basis of the free directions, padded with zero columns to nv
+        free = nv
         results: list[np.ndarray] = []
         for index, ((tasks, inequalities), backend) in enumerate(zip(self.levels, self.backends)):
             G_k, h_k = stack_inequalities(inequalities, configuration, dt)
+            if free == 0 and G_k is None:
+                results.append(dq / dt)  # nothing left to move in, nothing to bound
+                continue
+            first = index == 0  # N = I and dq = 0: no change of variables yet
             n_slack = 0 if h_k is None else len(h_k)
             n = nv + n_slack
             P = np.zeros((n, n))
@@ -64,34 +92,41 @@ class HierarchicalQpController(Controller):
             P.flat[: nv * n : n + 1] = self.params.damping
             if tasks:
                 W, w, mu = stack_residuals(tasks, configuration)
-                P[:nv, :nv] += W.T @ W
+                WN = W if first else W @ N
+                P[:nv, :nv] += WN.T @ WN
                 P.flat[: nv * n : n + 1] += mu
-                q[:nv] = -(w @ W)
-            rows, bounds = list(kept_G), list(kept_h)
+                q[:nv] = -(w @ WN) if first else -((w - W @ dq) @ WN)
+            # The joint box lb <= dq + N z <= ub (a plain box on the first level), then the
+            # kept inequalities and this level's own.
+            rows = ([] if first else [N, -N]) + [G if first else G @ N for G in kept_G]
+            bounds = ([] if first else [ub - dq, dq - lb]) + [h if first else h - G @ dq for G, h in zip(kept_G, kept_h)]
+            box = (lb, ub) if first else (None, None)
             if n_slack:
                 P.flat[nv * n + nv :: n + 1] = self.params.slack_cost
-                rows = [np.hstack([G, np.zeros((len(G), n_slack))]) for G in rows]
-                rows.append(np.hstack([G_k, -np.eye(n_slack)]))
-                bounds.append(h_k)
+                rows = [np.hstack([R, np.zeros((len(R), n_slack))]) for R in rows]
+                rows.append(np.hstack([G_k if first else G_k @ N, -np.eye(n_slack)]))
+                bounds.append(h_k if first else h_k - G_k @ dq)
+                if first:
+                    box = (np.concatenate([lb, np.full(n_slack, -np.inf)]), np.concatenate([ub, np.full(n_slack, np.inf)]))
             G = np.vstack(rows) if rows else None
             h = np.concatenate(bounds) if bounds else None
-            A = np.vstack(equal_A) if equal_A else None
-            if A is not None and n_slack:
-                A = np.hstack([A, np.zeros((len(A), n_slack))])
-            b = np.concatenate(equal_b) if equal_b else None
-            box_lb = np.concatenate([lb, np.full(n_slack, -np.inf)]) if n_slack else lb
-            box_ub = np.concatenate([ub, np.full(n_slack, np.inf)]) if n_slack else ub
-            solution = backend.solve(P, q, G, h, A, b, lb=box_lb, ub=box_ub)
+            solution = backend.solve(P, q, G, h, lb=box[0], ub=box[1])
             if not solution.found:
                 fallback = "zero velocity" if index == 0 else f"level {index} solution"
                 self._report(state, "solver_failure", f"hierarchical QP level {index + 1}: {solution.status}; {fallback}")
                 return results or [np.zeros(nv)]
-            dq = solution.x[:nv]
+            # Inside the joint box to the letter (OSQP meets it only to its tolerance).
+            dq = np.clip(solution.x[:nv] if first else dq + N @ solution.x[:nv], lb, ub)
             results.append(dq / dt)
-            if tasks:
-                equal_A.append(W)
-                equal_b.append(W @ dq)
             if n_slack:
                 kept_G.append(G_k)
                 kept_h.append(h_k + np.maximum(0.0, G_k @ dq - h_k))
+            if tasks and index + 1 < len(self.levels):
+                gram += unit_row_gram(W)
+                basis = null_space(gram)
+                free = basis.shape[1]
+                # z keeps nv entries so that each level's QP keeps one shape; the entries past
+                # the null space's dimension multiply zero columns and damping holds them at 0.
+                N = np.zeros((nv, nv))
+                N[:, :free] = basis
         return results

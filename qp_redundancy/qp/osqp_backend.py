@@ -4,7 +4,8 @@ OSQP solves min 1/2 x'Px + q'x s.t. l <= Cx <= u. Here C stacks the box rows (id
 bounds are given), the inequality rows G and the equality rows A. The pattern of P (its dense
 upper triangle) and of C (identity block, dense G and A blocks) is fixed at the first solve;
 later solves write the new numbers straight into the workspace and start from the previous
-primal-dual solution. Only a change of the problem's shape triggers a new setup.
+primal-dual solution (and, should that fail, once more from zero). Only a change of the
+problem's shape triggers a new setup.
 """
 
 from __future__ import annotations
@@ -70,11 +71,23 @@ class OsqpBackend(QpBackend):
         else:
             self._workspace.update_data_vec(q=q, l=l, u=u)
             # A box alone never changes C; otherwise write C's pattern entries column-major.
-            values = C.T[self._C_mask.T] if m_ineq or m_eq else None
+            if not (m_ineq or m_eq):
+                values = None
+            elif box:
+                values = C.T[self._C_mask.T]
+            else:
+                values = C.ravel(order="F")  # every entry is in the pattern
             self._workspace.update_data_mat(P_x=P[self._triu], P_i=None, A_x=values, A_i=None)
         self._workspace.solve()
+        if self._workspace.info.status_val != _SOLVED:
+            # Warm starts from the previous tick can mislead ADMM on degenerate problems
+            # (e.g. a false infeasibility certificate): retry once from zero.
+            self._workspace.warm_start(x=np.zeros(n), y=np.zeros(len(l)))
+            self._workspace.solve()
         info = self._workspace.info
-        return checked(self._workspace.solution.x, str(info.status), info.status_val == _SOLVED)
+        if info.status_val == _SOLVED:
+            return checked(self._workspace.solution.x, "solved", True)
+        return QpSolution(None, False, str(info.status))
 
     def _allocate(self, key: tuple[int, int, int, bool]) -> None:
         """Buffers and the fixed pattern for a new problem shape; the next solve sets up."""

@@ -41,9 +41,10 @@ def test_one_tick_respects_joint_speed_and_collision_limits(fractions, target, v
     assert np.all(np.abs(qdot) <= np.pi)
     q_next = q + qdot * DT
     assert np.all(q_next >= lower) and np.all(q_next <= upper)
-    if controller.events:  # a failed solve falls back to zero velocity
+    if controller.events and not hierarchical:  # the weighted QP falls back to zero velocity
         assert np.all(qdot == 0.0)
         return
+    # The hierarchical fallback is a higher level's solution: it met the hard limits too.
     kin = controller.stack.kinematics
     for obstacle in scene.obstacle_ids:
         measured = kin.obstacle_distances(obstacle)
