@@ -96,9 +96,9 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    logging.getLogger("qp_redundancy.runner").setLevel(logging.ERROR)
     args = _parser().parse_args(argv)
+    quiet = getattr(args, "quiet", False)
+    logging.basicConfig(level=logging.ERROR if quiet else logging.WARNING, format="%(levelname)s: %(message)s")
     try:
         return {"run": _run, "sweep": _sweep, "report": _report, "bench": _bench}[args.command](args)
     except ConfigError as exc:

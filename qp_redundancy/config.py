@@ -54,6 +54,7 @@ class ConfigError(ValueError):
     """Bad input: the message is one line naming the file, the key and what was expected."""
 
     def __init__(self, source: str, key: str, expected: str):
+        expected = " ".join(str(expected).split())  # one line, whatever the cause said
         self.source, self.key, self.expected = source, key, expected
         super().__init__(f"{source}: {key or '<top level>'}: {expected}")
 
@@ -225,7 +226,7 @@ def _parse_tasks(raw: Any, source: str, key: str) -> dict[str, Any]:
         if not isinstance(body, dict):
             raise ConfigError(source, where, f"expected a mapping, got {body!r}")
         kind = body.get("type", type(tasks[name]).__dataclass_fields__["type"].default if name in tasks else None)
-        if kind not in TASK_SPECS:
+        if not isinstance(kind, str) or kind not in TASK_SPECS:
             expected = ", ".join(TASK_SPECS)
             raise ConfigError(source, _join(where, "type"), f"expected one of {expected}, got {kind!r}")
         base = tasks.get(name) if name in tasks and tasks[name].type == kind else None
@@ -238,7 +239,7 @@ def controller_params(config: dict[str, Any], source: str = "<dict>", key: str =
     if not isinstance(config, dict):
         raise ConfigError(source, key, f"expected a mapping with a 'type', got {config!r}")
     kind = config.get("type")
-    if kind not in PARAMS_BY_TYPE:
+    if not isinstance(kind, str) or kind not in PARAMS_BY_TYPE:
         raise ConfigError(source, _join(key, "type"), f"expected one of {', '.join(PARAMS_BY_TYPE)}, got {kind!r}")
     body = {k: v for k, v in config.items() if k != "type"}
     cls = PARAMS_BY_TYPE[kind]

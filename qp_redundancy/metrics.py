@@ -66,6 +66,48 @@ def slope(values: list[float]) -> float:
     return float(np.polyfit(np.arange(len(values)), values, 1)[0])
 
 
+def _first(mask: np.ndarray) -> int | None:
+    hits = np.flatnonzero(mask)
+    return int(hits[0]) if hits.size else None
+
+
+def task_failures(log: RunLog) -> list[dict[str, Any]]:
+    """Where the task was first not met, one entry per kind: tracking lost (error over 1 mm),
+    collision (clearance below 0), a joint out of range, a joint over its speed limit."""
+    out: list[dict[str, Any]] = []
+
+    def add(kind: str, tick: int | None, detail: str) -> None:
+        if tick is not None:
+            out.append({"tick": tick, "time": round(tick * log.dt, 6), "kind": kind, "message": detail})
+
+    error = np.linalg.norm(log.error, axis=1)
+    tick = _first(error > ERROR_THRESHOLD_M)
+    if tick is not None:
+        worst = int(np.argmax(error))
+        p = log.desired[tick]
+        add("tracking_lost", tick,
+            f"end-effector error {error[tick] * 1e3:.2f} mm > 1 mm with the reference at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}); "
+            f"largest {error[worst] * 1e3:.1f} mm at t = {worst * log.dt:.2f} s")
+    flat = log.distances.reshape(log.ticks, -1)
+    tick = _first(flat.min(axis=1) < 0.0)
+    if tick is not None:
+        arm, obstacle = np.unravel_index(int(np.argmin(log.distances[tick])), log.distances.shape[1:])
+        names = list(log.scene.obstacle_ids)
+        add("collision", tick,
+            f"{log.scene.geom_name(log.scene.arm_geom_ids[arm])} inside {names[obstacle]} by "
+            f"{-log.distances[tick, arm, obstacle] * 1e2:.2f} cm; deepest {-flat.min() * 1e2:.2f} cm")
+    tick = _first(log.limit_margin.min(axis=1) < -LIMIT_TOLERANCE_RAD)
+    if tick is not None:
+        joint = int(np.argmin(log.limit_margin[tick]))
+        add("joint_limit", tick, f"joint{joint + 1} beyond its range by {-log.limit_margin[tick, joint]:.4f} rad")
+    speed = np.abs(log.qdot)
+    tick = _first(speed.max(axis=1) > log.velocity_limit + VELOCITY_TOLERANCE_RAD_S)
+    if tick is not None:
+        joint = int(np.argmax(speed[tick]))
+        add("joint_speed", tick, f"joint{joint + 1} at {speed[tick, joint]:.3f} rad/s > {log.velocity_limit:.3f} rad/s")
+    return out
+
+
 def compute_metrics(log: RunLog) -> dict[str, Any]:
     """The figures of one run, as plain JSON-ready values."""
     error = np.linalg.norm(log.error, axis=1)
@@ -73,6 +115,7 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
     by_obstacle = log.distances.min(axis=(0, 1))
     arrivals = arrival_ticks(log)
     periods = per_period(log)
+    failures = task_failures(log)
     return {
         "ee_error_max_m": float(error.max()),
         "ee_error_rms_m": float(np.sqrt(np.mean(error**2))),
@@ -93,5 +136,6 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
         "ee_error_growth_m_per_period": slope([p["ee_error_max_m"] for p in periods]),
         "clearance_change_m_per_period": slope([p["min_clearance_m"] for p in periods]),
         "per_period": periods,
-        "events": [e.as_dict() for e in log.events],
+        "task_met": not failures,
+        "events": sorted([e.as_dict() for e in log.events] + failures, key=lambda e: e["tick"]),
     }

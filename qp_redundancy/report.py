@@ -67,26 +67,39 @@ def arrival_lines(name: str, log: RunLog) -> list[str]:
     return out
 
 
+TASK_FAILURE_KINDS = ("tracking_lost", "collision", "joint_limit", "joint_speed")
+
+
 def event_lines(results: dict[str, dict[str, Any]], limit: int = 5) -> list[str]:
+    """Plain statements of where each controller did not meet the task, then its other events."""
     out = []
     for name, metrics in results.items():
-        events = metrics["events"]
-        if not events:
-            continue
-        out.append(f"{name}: {len(events)} event(s); the task was not met cleanly. First ones:")
-        for e in events[:limit]:
-            out.append(f"  tick {e['tick']} (t = {e['time']:.2f} s) {e['kind']}: {e['message']}")
+        failures = [e for e in metrics["events"] if e["kind"] in TASK_FAILURE_KINDS]
+        others = [e for e in metrics["events"] if e["kind"] not in TASK_FAILURE_KINDS]
+        if failures:
+            out.append(f"{name}: the task could not be met:")
+            out += [f"  from t = {e['time']:.2f} s (tick {e['tick']}), {e['kind']}: {e['message']}" for e in failures]
+        if others:
+            out.append(f"{name}: {len(others)} solver or numerical event(s), handled (first ones below):")
+            out += [f"  tick {e['tick']} (t = {e['time']:.2f} s) {e['kind']}: {e['message']}" for e in others[:limit]]
     return out
+
+
+ARRIVALS_SHOWN = 12  # per controller, first and last half each, for long runs
 
 
 def summary_markdown(title: str, results: dict[str, dict[str, Any]], logs: dict[str, RunLog]) -> str:
     parts = [f"# {title}", "", summary_table(results), ""]
     events = event_lines(results)
     if events:
-        parts += ["## Events", "", "```", *events, "```", ""]
+        parts += ["## Where the task was not met", "", "```", *events, "```", ""]
     parts += ["## Arrivals at PA / PB", "", "```"]
     for name, log in logs.items():
-        parts += arrival_lines(name, log)
+        lines = arrival_lines(name, log)
+        if len(lines) > 2 * ARRIVALS_SHOWN:
+            half = ARRIVALS_SHOWN
+            lines = lines[:half] + [f"{name}: ... {len(lines) - 2 * half} more arrivals (timeseries_{name}.csv) ..."] + lines[-half:]
+        parts += lines
     parts += ["```", ""]
     return "\n".join(parts)
 

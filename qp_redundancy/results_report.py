@@ -41,7 +41,7 @@ def _run_sections(folder: Path) -> list[str]:
     parts = [f"# {title}", "", summary_table(results), ""]
     events = event_lines(results, limit=10)
     if events:
-        parts += ["## Events", "", "```", *events, "```", ""]
+        parts += ["## Where the task was not met", "", "```", *events, "```", ""]
     table = per_period_table(results)
     if table:
         parts += ["## Per period", "", "Largest end-effector error and smallest clearance of each full PB -> PA -> PB cycle "

@@ -18,6 +18,7 @@ from .simulate import RunLog, simulate
 from .trajectory import LineTrajectory
 
 log = logging.getLogger(__name__)
+LOGGED_EVENTS = 5  # per controller; metrics.json lists them all
 
 
 @dataclass
@@ -53,11 +54,17 @@ def run_experiment(
             controller = CONTROLLER_TYPES[spec.type](experiment.dt, spec.params)
             run = simulate(build_scene(experiment), controller, trajectory, experiment.dt,
                            velocity_limit=experiment.velocity_limit)
-            for event in run.events:
+            for event in run.events[:LOGGED_EVENTS]:
                 log.warning("%s: tick %d (t = %.2f s) %s: %s", name, event.tick, event.time, event.kind, event.message)
-            result.logs[name] = run
-            result.metrics[name] = compute_metrics(run)
-    except KeyboardInterrupt:
+            if len(run.events) > LOGGED_EVENTS:
+                log.warning("%s: %d more events (all in metrics.json)", name, len(run.events) - LOGGED_EVENTS)
+            if run.ticks:
+                result.logs[name] = run
+                result.metrics[name] = compute_metrics(run)
+            if run.interrupted:
+                result.interrupted = True
+                break
+    except KeyboardInterrupt:  # between two controllers
         result.interrupted = True
     return result
 

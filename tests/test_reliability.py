@@ -1,0 +1,214 @@
+"""Impossible scenarios, numerical faults and interrupts end in a completed, honest run."""
+
+from __future__ import annotations
+
+import csv
+import importlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from qp_redundancy.cli import main
+from qp_redundancy.controllers import PseudoinverseController, WeightedQpController
+from qp_redundancy.controllers.base import Controller
+from qp_redundancy.report import write_atomic
+from tests.helpers import DT, ROOT, assert_limits_hold_every_tick, report_trajectory, run_controller
+
+SCENE = str(ROOT / "scenes" / "xarm7_obstacles.xml")
+CONTROLLERS = {
+    "pinv": {"type": "pseudoinverse"},
+    "weighted": {"type": "weighted_qp", "collision_limit": {"min_distance": 0.01}},
+    "hierarchical": {"type": "hierarchical_qp", "collision_limit": {"min_distance": 0.01}},
+}
+SCENARIOS = {
+    "pb_out_of_reach": {"trajectory": {"pb": [1.2, 0.2, 0.199]}},
+    "obstacle_on_the_arm_at_start": {"obstacles": {"obstacle_red": {"pos": [0.45, 0.0, 0.4]}}},
+    "obstacle_on_the_line": {"obstacles": {"obstacle_red": {"pos": [0.617, 0.14, 0.4]}}},
+    "fully_stretched": {"trajectory": {"pa": [0.0, 0.0, 1.2], "pb": [0.0, 0.0, 1.2]}},
+}
+
+
+@pytest.mark.parametrize("scenario", list(SCENARIOS))
+def test_impossible_scenarios_complete_with_limits_and_say_where(tmp_path, capsys, scenario) -> None:
+    config = {"name": scenario, "scene": SCENE, "periods": 1, "controllers": CONTROLLERS, **SCENARIOS[scenario]}
+    path = tmp_path / "exp.yaml"
+    path.write_text(yaml.safe_dump(config))
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    metrics = json.loads((out / "metrics.json").read_text())["controllers"]
+    for name in ("weighted", "hierarchical"):
+        m = metrics[name]
+        assert m["ticks"] == 301
+        assert m["joint_limit_violations"] == 0 and m["joint_velocity_violations"] == 0
+        assert not m["task_met"]
+        assert all({"tick", "time", "kind", "message"} <= set(e) for e in m["events"])
+        assert m["solver_failures"] == sum(e["kind"] == "solver_failure" for e in m["events"])
+        assert np.isfinite(m["ee_error_max_m"]) and np.isfinite(m["min_clearance_m"])
+    assert metrics["pinv"]["ticks"] == 301
+    assert "the task could not be met" in printed
+    if scenario == "obstacle_on_the_arm_at_start":
+        for name in ("weighted", "hierarchical"):
+            first = metrics[name]["events"][0]
+            assert first["kind"] == "collision" and first["tick"] == 0
+            # The obstacle's axis lies on the forearm's at the start (-11.3 cm, the deepest
+            # possible); the penetration never deepens and the arm gets out.
+            rows = list(csv.DictReader((out / f"timeseries_{name}.csv").open()))
+            clearance = [min(float(v) for k, v in row.items() if k.startswith("dist_")) for row in rows]
+            assert min(clearance) >= clearance[0] - 1e-3
+            assert clearance[-1] > 0
+    if scenario in ("pb_out_of_reach", "fully_stretched", "obstacle_on_the_line"):
+        assert any(e["kind"] == "tracking_lost" for e in metrics["weighted"]["events"])
+
+
+class NaNAt(Controller):
+    """Zero velocity, but NaN at tick 5."""
+
+    type_name = "test"
+
+    def __init__(self):
+        super().__init__(DT, params=object())
+
+    def reset(self, scene, q0):
+        pass
+
+    def __call__(self, state, reference):
+        if state.tick == 5:
+            return np.full(7, np.nan)
+        return np.full(7, 0.1)
+
+
+def test_non_finite_commands_and_states_never_reach_the_integrator(monkeypatch) -> None:
+    simulate = importlib.import_module("qp_redundancy.simulate")  # the module, not the function
+    real = simulate.integrate
+    calls = {"n": 0}
+
+    def faulty_plant(q, qdot, dt):  # the plant returns garbage once, after tick 9
+        calls["n"] += 1
+        return np.full_like(q, np.inf) if calls["n"] == 10 else real(q, qdot, dt)
+
+    monkeypatch.setattr(simulate, "integrate", faulty_plant)
+    log = run_controller(NaNAt(), trajectory=report_trajectory(1))
+    assert np.isfinite(log.q).all() and np.isfinite(log.qdot).all()
+    kinds = [(e.tick, e.message) for e in log.events]
+    assert (5, "non-finite command; zero velocity") in kinds
+    assert (10, "non-finite state; last finite state held") in kinds
+    np.testing.assert_array_equal(log.qdot[5], 0.0)
+    np.testing.assert_array_equal(log.q[10], log.q[9])
+
+
+def test_a_solver_that_fails_is_counted_and_replaced_by_zero_velocity(monkeypatch) -> None:
+    from qp_redundancy.qp import base
+
+    controller = WeightedQpController(DT)
+    log_ok = run_controller(controller, trajectory=report_trajectory(1))
+    assert not log_ok.events
+    failing = WeightedQpController(DT)
+    real_reset = failing.reset
+
+    def reset(scene, q0):
+        real_reset(scene, q0)
+        original = failing.backend.solve
+        calls = {"n": 0}
+
+        def flaky(*args, **kwargs):
+            calls["n"] += 1
+            if calls["n"] % 50 == 0:
+                return base.QpSolution(None, False, "injected failure")
+            return original(*args, **kwargs)
+
+        failing.backend.solve = flaky
+
+    failing.reset = reset
+    log = run_controller(failing, trajectory=report_trajectory(1))
+    assert_limits_hold_every_tick(log)
+    failures = [e for e in log.events if e.kind == "solver_failure"]
+    assert len(failures) == 301 // 50
+    assert all("injected failure" in e.message and "zero velocity" in e.message for e in failures)
+    for e in failures:
+        np.testing.assert_array_equal(log.qdot[e.tick], 0.0)
+
+
+def test_pseudoinverse_at_a_singularity_stays_finite() -> None:
+    from qp_redundancy.trajectory import LineTrajectory
+
+    stretched = LineTrajectory.for_periods([0.0, 0.0, 1.2], [0.0, 0.0, 1.2], periods=1)
+    log = run_controller(PseudoinverseController(DT), trajectory=stretched)
+    assert np.isfinite(log.q).all() and np.isfinite(log.qdot).all()
+
+
+def test_atomic_write_leaves_the_old_file_or_the_new_one(tmp_path, monkeypatch) -> None:
+    target = tmp_path / "metrics.json"
+    write_atomic(target, '{"old": true}')
+
+    def crash(src, dst):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "replace", crash)
+    with pytest.raises(OSError):
+        write_atomic(target, '{"new": tru')
+    assert target.read_text() == '{"old": true}'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["metrics.json"]
+
+
+def _after(seconds: float):
+    start = time.time()
+    return lambda: time.time() > start + seconds
+
+
+def _interrupt(args: list[str], cwd, wait_for) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    process = subprocess.Popen([sys.executable, "-m", "qp_redundancy.cli", *args], cwd=cwd, env=env,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and not wait_for():
+        time.sleep(0.05)
+    time.sleep(0.3)
+    os.killpg(process.pid, signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=60)
+    return subprocess.CompletedProcess(process.args, process.returncode, stdout, stderr)
+
+
+def test_ctrl_c_during_run_writes_partial_results(tmp_path) -> None:
+    config = {"name": "long", "scene": SCENE, "periods": 400,
+              "controllers": {"pinv": {"type": "pseudoinverse"}, "qp": {"type": "weighted_qp"}}}
+    path = tmp_path / "exp.yaml"
+    path.write_text(yaml.safe_dump(config))
+    out = tmp_path / "out"
+    done = _interrupt(["run", str(path), "--out", str(out)], tmp_path, _after(2.0))
+    assert done.returncode == 130, done.stderr
+    assert "Traceback" not in done.stderr
+    document = json.loads((out / "metrics.json").read_text())
+    assert document["partial"] is True
+    ticks = document["controllers"]["pinv"]["ticks"]
+    assert 0 < ticks < 400 * 200 + 101
+    assert "(partial)" in (out / "summary.md").read_text()
+
+
+def test_ctrl_c_during_sweep_keeps_finished_points_and_resumes(tmp_path) -> None:
+    base = {"name": "b", "scene": SCENE, "periods": 3, "controllers": {"qp": {"type": "hierarchical_qp"}}}
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    path = tmp_path / "sweep.yaml"
+    path.write_text(yaml.safe_dump({"name": "s", "base": "base.yaml",
+                                    "grid": {"controllers.qp.tasks.avoid_red.cost": [0.05, 0.1, 0.15, 0.2, 0.25, 0.3]}}))
+    out = tmp_path / "out"
+    points = out / "points"
+    done = _interrupt(["sweep", str(path), "--out", str(out), "--workers", "1"], tmp_path,
+                      lambda: points.is_dir() and len(list(points.glob("*.json"))) >= 1)
+    assert done.returncode == 130, done.stderr
+    assert "Traceback" not in done.stderr
+    finished = len(list(points.glob("*.json")))
+    assert 1 <= finished < 6
+    assert json.loads((out / "sweep.json").read_text())["partial"] is True
+    again = subprocess.run([sys.executable, "-m", "qp_redundancy.cli", "sweep", str(path), "--out", str(out)],
+                           cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert f"{finished} reused from the cache" in again.stdout
+    assert len(list(points.glob("*.json"))) == 6
