@@ -69,9 +69,47 @@ class TrajectoryConfig:
 
 
 @dataclass
+class MotionConfig:
+    """constant_velocity: p0 + velocity t; sinusoid: p0 + amplitude u sin(2 pi frequency t +
+    phase), u = axis / |axis|; waypoints: piecewise-linear through points at times."""
+
+    type: str = spec("constant_velocity", choices=("constant_velocity", "sinusoid", "waypoints"))
+    velocity: Optional[list[float]] = spec(None)
+    axis: Optional[list[float]] = spec(None)
+    amplitude: float = spec(0.0, minimum=0.0)
+    frequency: float = spec(0.0, minimum=0.0)
+    phase: float = spec(0.0)
+    times: Optional[list[float]] = spec(None)
+    points: Optional[list[list[float]]] = spec(None)
+
+
+@dataclass
 class ObstacleConfig:
     pos: Optional[list[float]] = spec(None)
     radius: Optional[float] = spec(None, positive=True)
+    motion: Optional[MotionConfig] = spec(None)
+
+
+def _check_motion(motion: MotionConfig, source: str, key: str) -> None:
+    def vector(name: str, value: Any) -> None:
+        if value is None or len(value) != 3:
+            raise ConfigError(source, f"{key}.{name}", f"expected 3 components for a {motion.type} motion, got {value!r}")
+
+    if motion.type == "constant_velocity":
+        vector("velocity", motion.velocity)
+    elif motion.type == "sinusoid":
+        vector("axis", motion.axis)
+        if not any(motion.axis):  # type: ignore[arg-type]
+            raise ConfigError(source, f"{key}.axis", "expected a non-zero axis")
+    else:
+        times, points = motion.times, motion.points
+        if not times or not points or len(times) != len(points):
+            raise ConfigError(source, f"{key}.points", "expected as many points as times (at least one)")
+        if any(b <= a for a, b in zip(times, times[1:])):
+            raise ConfigError(source, f"{key}.times", f"expected strictly increasing times, got {times}")
+        for i, point in enumerate(points):
+            if len(point) != 3:
+                raise ConfigError(source, f"{key}.points[{i}]", f"expected 3 coordinates, got {len(point)}")
 
 
 @dataclass
@@ -87,6 +125,7 @@ class Experiment:
     dt: float = spec(0.01, positive=True)
     periods: int = spec(10, minimum=1)
     velocity_limit: float = spec(math.pi, positive=True)
+    simulation: str = spec("kinematic", choices=("kinematic", "dynamic"))
     trajectory: TrajectoryConfig = spec(factory=TrajectoryConfig)
     obstacles: dict[str, ObstacleConfig] = spec(factory=dict)
     controllers: dict[str, ControllerConfig] = spec(factory=dict)
@@ -412,6 +451,8 @@ def experiment_from_dict(raw: Any, source: str = "<dict>", config_dir: Path | No
             raise ConfigError(source, f"obstacles.{name}", f"no obstacle of that name in the scene; {hint}")
         if obstacle.pos is not None and len(obstacle.pos) != 3:
             raise ConfigError(source, f"obstacles.{name}.pos", f"expected 3 coordinates, got {len(obstacle.pos)}")
+        if obstacle.motion is not None:
+            _check_motion(obstacle.motion, source, f"obstacles.{name}.motion")
     for name, body_ in controllers_raw.items():
         key = f"controllers.{name}"
         kind, params = controller_params(body_, source, key)

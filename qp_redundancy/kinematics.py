@@ -17,12 +17,14 @@ _FAR_TOLERANCE = 1e-12
 
 @dataclass(frozen=True)
 class ObstacleDistances:
-    """Signed distances d_i between every arm collision geom i and one obstacle, and their
-    gradients grad_i = d d_i / d q (rows of shape (nv,)). Rows beyond the cut-off hold
-    d_i = +inf and a zero gradient."""
+    """Signed distances d_i between every arm collision geom i and one obstacle, their
+    gradients grad_i = d d_i / d q (rows of shape (nv,)) and drift_i, the rate at which the
+    obstacle's own motion changes d_i (m/s): d_i' = grad_i qdot + drift_i. Rows beyond the
+    cut-off hold d_i = +inf, a zero gradient and zero drift."""
 
     distances: np.ndarray
     gradients: np.ndarray
+    drift: np.ndarray
 
     @property
     def minimum(self) -> float:
@@ -143,14 +145,15 @@ class Kinematics:
             self._boxes_version = self.scene.version
         return self._boxes
 
-    def _all_obstacle_distances(self) -> tuple[np.ndarray, np.ndarray]:
-        """(D, grad D) for every arm geom and obstacle at once: D (n_arm, n_obs) signed
-        distances (+inf beyond the cut-off), grad D (n_arm, n_obs, nv).
+    def _all_obstacle_distances(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(D, grad D, drift) for every arm geom and obstacle at once: D (n_arm, n_obs) signed
+        distances (+inf beyond the cut-off), grad D (n_arm, n_obs, nv), drift (n_arm, n_obs).
 
         With p1 the closest point on the arm geom, p2 that on the obstacle and
-        n = (p2 - p1) / |p2 - p1|, d d / d q = n^T (J_p2 - J_p1) = -n^T J_p1 for d >= 0
-        (obstacles are fixed to the world; they may be moved between ticks). In penetration
-        MuJoCo's points swap roles and the sign flips, as in mink's collision limit.
+        n = (p2 - p1) / |p2 - p1|, d' = n^T (v_obstacle - J_p1 qdot) for d >= 0: the gradient
+        is -n^T J_p1 and the obstacle's translation adds the drift n^T v_obstacle (obstacles
+        belong to the world body and are moved by the loop). In penetration MuJoCo's points
+        swap roles and both signs flip, as in mink's collision limit. Also returns the drift.
         """
         key = "distances"
         if key not in self._cache:
@@ -171,14 +174,20 @@ class Kinematics:
                 directions[i, j] = ((x2 - x1) * scale, (y2 - y1) * scale, (z2 - z1) * scale)
                 mujoco.mj_jac(model, data, jacobians[i, j], None, fromto[:3], self._arm_bodies[i])
             gradients = np.einsum("ijk,ijkv->ijv", directions, jacobians)
-            self._cache[key] = (distances, gradients)
+            velocities = self.scene.obstacle_velocities
+            if velocities:
+                rates = np.array([velocities.get(name, np.zeros(3)) for name in self.scene.obstacle_ids])
+                drift = -np.einsum("ijk,jk->ij", directions, rates)
+            else:
+                drift = np.zeros(self._pair_shape)
+            self._cache[key] = (distances, gradients, drift)
         return self._cache[key]  # type: ignore[return-value]
 
     def obstacle_distances(self, obstacle: str) -> ObstacleDistances:
         """Distances from every arm geom to ``obstacle`` and their gradients (see above)."""
         key = ("obstacle", obstacle)
         if key not in self._cache:
-            distances, gradients = self._all_obstacle_distances()
+            distances, gradients, drift = self._all_obstacle_distances()
             column = self._obstacle_column[obstacle]
-            self._cache[key] = ObstacleDistances(distances[:, column], gradients[:, column])
+            self._cache[key] = ObstacleDistances(distances[:, column], gradients[:, column], drift[:, column])
         return self._cache[key]  # type: ignore[return-value]

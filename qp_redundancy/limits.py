@@ -52,11 +52,11 @@ class ObstacleDistanceLimit(mink.Limit):
 
     For every arm geom i within ``detection_distance`` of the obstacle:
 
-        -grad_i dq <= gain (d_i - d_min)      if d_i > d_min,
-        -grad_i dq <= 0                       otherwise (never get closer),
+        -grad_i dq <= gain max(d_i - d_min, 0) + drift_i dt
 
-    so that to first order d_i(t + dt) >= d_i - gain (d_i - d_min): the distance can close at
-    most a fraction ``gain`` of its margin per tick and never crosses d_min. This is mink's
+    so that to first order d_i(t + dt) = d_i + grad_i dq + drift_i dt >= d_i - gain (d_i - d_min):
+    the distance can close at most a fraction ``gain`` of its margin per tick, never crosses
+    d_min, and never gets closer once within it; drift_i is the obstacle's own approach rate. This is mink's
     CollisionAvoidanceLimit written in the same displacement units as mink's other limits
     (mink's own bound divides the margin by dt once more), and it reads the distances the
     obstacle tasks already computed this tick. Rows of far geoms are 0 <= +inf.
@@ -77,6 +77,6 @@ class ObstacleDistanceLimit(mink.Limit):
         near = measured.distances < self.detection_distance
         h = np.full(len(near), np.inf)
         margin = measured.distances[near] - self.min_distance
-        h[near] = self.gain * np.maximum(margin, 0.0)
+        h[near] = self.gain * np.maximum(margin, 0.0) + measured.drift[near] * dt
         G = -measured.gradients * near[:, None]
         return mink.Constraint(G=G, h=h)

@@ -131,6 +131,7 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
         "tick_time_median_us": float(np.median(log.compute_us)),
         "tick_time_p99_us": float(np.percentile(log.compute_us, 99)),
         "solver_failures": sum(1 for e in log.events if e.kind == "solver_failure"),
+        "contacts": log.contacts,
         "periods_completed": periods_completed(log),
         "ticks": log.ticks,
         "ee_error_growth_m_per_period": slope([p["ee_error_max_m"] for p in periods]),

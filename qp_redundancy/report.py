@@ -30,6 +30,7 @@ SUMMARY_ROWS: list[tuple[str, str, float, str]] = [
     ("tick_time_median_us", "tick time median (us)", 1, "{:.0f}"),
     ("tick_time_p99_us", "tick time p99 (us)", 1, "{:.0f}"),
     ("solver_failures", "solver failures", 1, "{:d}"),
+    ("contacts", "arm-obstacle contacts (dynamic)", 1, "{:d}"),
     ("periods_completed", "periods completed", 1, "{:d}"),
     ("ee_error_growth_m_per_period", "EE error growth per period (um)", 1e6, "{:+.4f}"),
     ("clearance_change_m_per_period", "clearance change per period (mm)", 1e3, "{:+.4f}"),

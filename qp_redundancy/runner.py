@@ -12,6 +12,7 @@ import numpy as np
 from .config import Experiment
 from .controllers import CONTROLLER_TYPES
 from .metrics import compute_metrics
+from .motion import Motion, build_motion
 from .report import write_results
 from .scene import Scene
 from .simulate import RunLog, simulate
@@ -36,6 +37,14 @@ def build_scene(experiment: Experiment) -> Scene:
     return scene
 
 
+def build_motions(experiment: Experiment, scene: Scene) -> dict[str, Motion]:
+    """The motion law of every obstacle that has one, from its (possibly overridden) position."""
+    return {
+        name: build_motion(o.motion, scene.obstacle_position(name))
+        for name, o in experiment.obstacles.items() if o.motion is not None
+    }
+
+
 def build_trajectory(experiment: Experiment) -> LineTrajectory:
     t = experiment.trajectory
     return LineTrajectory.for_periods(t.pa, t.pb, experiment.periods, t.leg_time, t.blend, t.start)
@@ -52,8 +61,9 @@ def run_experiment(
             if progress:
                 progress(f"running {name} ({spec.type}) ...")
             controller = CONTROLLER_TYPES[spec.type](experiment.dt, spec.params)
-            run = simulate(build_scene(experiment), controller, trajectory, experiment.dt,
-                           velocity_limit=experiment.velocity_limit)
+            scene = build_scene(experiment)
+            run = simulate(scene, controller, trajectory, experiment.dt, velocity_limit=experiment.velocity_limit,
+                           motions=build_motions(experiment, scene), plant=experiment.simulation)
             for event in run.events[:LOGGED_EVENTS]:
                 log.warning("%s: tick %d (t = %.2f s) %s: %s", name, event.tick, event.time, event.kind, event.message)
             if len(run.events) > LOGGED_EVENTS:

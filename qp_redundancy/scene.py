@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -40,6 +40,7 @@ class Scene:
     ee_site_id: int
     q0: np.ndarray
     version: int = 0  # bumped whenever an obstacle moves or changes size
+    obstacle_velocities: dict[str, np.ndarray] = field(default_factory=dict)  # m/s, world frame, 0 if absent
 
     @classmethod
     def load(cls, path: str | Path) -> "Scene":
@@ -111,6 +112,9 @@ class Scene:
 
     def obstacle_position(self, name: str) -> np.ndarray:
         return self.model.geom_pos[self.obstacle_ids[name]].copy()
+
+    def obstacle_velocity(self, name: str) -> np.ndarray:
+        return self.obstacle_velocities.get(name, np.zeros(3))
 
     def obstacle_radius(self, name: str) -> float:
         return float(self.model.geom_size[self.obstacle_ids[name], 0])

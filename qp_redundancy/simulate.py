@@ -1,4 +1,4 @@
-"""The closed loop, the same for every controller: state -> qdot -> integrate -> log."""
+"""The closed loop, the same for every controller: state -> qdot -> plant -> log."""
 
 from __future__ import annotations
 
@@ -10,6 +10,8 @@ import numpy as np
 
 from .controllers.base import Controller
 from .kinematics import arm_obstacle_distances
+from .motion import Motion
+from .plant import PLANTS
 from .scene import Scene
 from .state import Event, Reference, State
 from .trajectory import LineTrajectory
@@ -35,11 +37,14 @@ class RunLog:
     compute_us: np.ndarray
     velocity_limit: float
     events: list[Event] = field(default_factory=list)
+    obstacle_positions: np.ndarray | None = None  # (ticks, obstacles, 3)
     interrupted: bool = False  # stopped early (Ctrl-C); the arrays hold the ticks done
+    contacts: int = 0  # arm-obstacle contacts begun (dynamic simulation)
 
     def truncate(self, ticks: int) -> None:
         """Keep only the first ``ticks`` records."""
-        for name in ("time", "q", "qdot", "desired", "actual", "distances", "limit_margin", "compute_us"):
+        for name in ("time", "q", "qdot", "desired", "actual", "distances", "limit_margin", "compute_us",
+                     "obstacle_positions"):
             setattr(self, name, getattr(self, name)[:ticks])
 
     @property
@@ -52,12 +57,6 @@ class RunLog:
         return self.desired - self.actual
 
 
-def integrate(q: np.ndarray, qdot: np.ndarray, dt: float) -> np.ndarray:
-    """The kinematic plant of the reference report: q(t + dt) = q(t) + qdot dt."""
-    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is caught next tick
-        return q + qdot * dt
-
-
 def simulate(
     scene: Scene,
     controller: Controller,
@@ -65,18 +64,29 @@ def simulate(
     dt: float,
     q0: np.ndarray | None = None,
     velocity_limit: float = np.pi,
+    motions: dict[str, Motion] | None = None,
+    plant: str = "kinematic",
 ) -> RunLog:
     """Run ``controller`` from ``q0`` (default: the scene's ``init`` key) for the whole
-    trajectory, integrating q <- q + qdot dt (the reference report's kinematic simulation).
+    trajectory. Each tick: move the obstacles that have a motion law, measure the plant's
+    state, ask the controller for qdot, apply it to the plant (``kinematic``: q <- q + qdot dt,
+    the reference report's simulation; ``dynamic``: MuJoCo physics through position servos).
 
     Every tick records the measured state before the command: q, the reference and the
-    actual end-effector position, every arm-obstacle signed distance, joint-limit margins,
-    the command and the controller's own compute time. A command that is not finite is
-    replaced by zero velocity and reported; it never reaches the integrator.
+    actual end-effector position, every arm-obstacle signed distance, the obstacles'
+    positions, joint-limit margins, the command and the controller's own compute time. A
+    command that is not finite is replaced by zero velocity, a state that is not finite by the
+    last finite one; each is reported and neither reaches the plant. Ctrl-C ends the run
+    early with the ticks done (``interrupted``).
     """
     q = (scene.q0 if q0 is None else np.asarray(q0, dtype=float)).copy()
     if q.shape != (scene.nv,) or not np.isfinite(q).all():
         raise ValueError(f"q0 must hold {scene.nv} finite joint positions, got {q}")
+    motions = motions or {}
+    for name, motion in motions.items():
+        scene.move_obstacle(name, motion.position(0.0))
+        scene.obstacle_velocities[name] = motion.velocity(0.0)
+    system = PLANTS[plant](scene, q, dt)
     controller.reset(scene, q.copy())
     ticks = int(round(trajectory.duration / dt)) + 1
     nv, n_arm, n_obs = scene.nv, len(scene.arm_geom_ids), len(scene.obstacle_ids)
@@ -87,17 +97,24 @@ def simulate(
         desired=np.empty((ticks, 3)), actual=np.empty((ticks, 3)),
         distances=np.empty((ticks, n_arm, n_obs)), limit_margin=np.empty((ticks, nv)),
         compute_us=np.empty(ticks), velocity_limit=velocity_limit,
+        obstacle_positions=np.empty((ticks, n_obs, 3)),
     )
-    data = mujoco.MjData(scene.model)  # the plant's own measurement, apart from the controller's
+    data = mujoco.MjData(scene.model)  # the loop's own measurement, apart from the controller's
     lower, upper = scene.joint_lower, scene.joint_upper
+    obstacle_ids = list(scene.obstacle_ids.values())
     last_finite = q.copy()
     tick = 0
     try:
         for tick in range(ticks):
             t = tick * dt
+            for name, motion in motions.items():
+                scene.move_obstacle(name, motion.position(t))
+                scene.obstacle_velocities[name] = motion.velocity(t)
+            q = system.q
             if not np.isfinite(q).all():
                 controller.events.append(Event(tick, t, "numerical_fault", "non-finite state; last finite state held"))
                 q = last_finite.copy()
+                system.hold(q)
             last_finite = q.copy()
             data.qpos[:] = q
             mujoco.mj_kinematics(scene.model, data)
@@ -114,12 +131,14 @@ def simulate(
             log.desired[tick] = reference.position
             log.actual[tick] = data.site_xpos[scene.ee_site_id]
             log.distances[tick] = np.minimum(arm_obstacle_distances(scene, data, RECORD_RANGE), RECORD_RANGE)
+            log.obstacle_positions[tick] = scene.model.geom_pos[obstacle_ids]
             log.limit_margin[tick] = np.minimum(q - lower, upper - q)
             log.compute_us[tick] = elapsed / 1e3
-            q = integrate(q, qdot, dt)
+            system.apply(qdot, tick)
         tick = ticks
     except KeyboardInterrupt:
         log.interrupted = True
         log.truncate(tick)
-    log.events = list(controller.events)
+    log.events = sorted(controller.events + system.events, key=lambda e: e.tick)
+    log.contacts = getattr(system, "contacts", 0)
     return log

@@ -57,13 +57,15 @@ class EndEffectorPositionTask(mink.FrameTask):
 class ObstacleDistanceTask(mink.Task):
     """Keep every arm geom at least ``activation_distance`` away from one obstacle (soft).
 
-    One row per arm collision geom i, with d_i its signed distance to the obstacle:
+    One row per arm collision geom i, with d_i its signed distance to the obstacle and drift_i
+    the rate at which the obstacle's own motion changes it:
 
-        e_i = d_i - d_act,  J_i = d d_i / d q     if d_i < d_act,
-        e_i = 0,            J_i = 0               otherwise,
+        e_i = d_i - d_act + drift_i dt / alpha,  J_i = d d_i / d q     if d_i < d_act,
+        e_i = 0,                                  J_i = 0               otherwise,
 
     so J dq = -alpha e asks each close geom to recover alpha (d_act - d_i) of distance per
-    tick and leaves the task silent when every geom is farther than d_act.
+    tick, net of what the obstacle's motion does meanwhile, and leaves the task silent when
+    every geom is farther than d_act.
     """
 
     def __init__(
@@ -77,15 +79,18 @@ class ObstacleDistanceTask(mink.Task):
         self.activation_distance = float(activation_distance)
         self._silent = (np.zeros((rows, kinematics.scene.nv)), np.zeros(rows), 0.0)
         self._step_scale = -self.cost * self.gain  # weighted error = -cost alpha e
+        self._drift_scale = dt / self.gain
 
     def _active(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(active rows, d_i - d_act + drift_i dt / alpha, gradients)."""
         measured = self.kinematics.obstacle_distances(self.obstacle)
         active = measured.distances < self.activation_distance
-        return active, measured.distances, measured.gradients
+        offset = measured.distances - self.activation_distance + measured.drift * self._drift_scale
+        return active, offset, measured.gradients
 
     def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
-        active, distances, _ = self._active()
-        return np.where(active, distances - self.activation_distance, 0.0)
+        active, offset, _ = self._active()
+        return np.where(active, offset, 0.0)
 
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
         active, _, gradients = self._active()
@@ -93,10 +98,10 @@ class ObstacleDistanceTask(mink.Task):
 
     def compute_qp_residual(self, configuration: mink.Configuration) -> tuple[np.ndarray, np.ndarray, float]:
         """Error and Jacobian in one pass; a task with no geom in range adds nothing."""
-        active, distances, gradients = self._active()
+        active, offset, gradients = self._active()
         if not active.any():
             return self._silent
-        weighted_error = np.where(active, self._step_scale * (distances - self.activation_distance), 0.0)
+        weighted_error = np.where(active, self._step_scale * offset, 0.0)
         weighted_jacobian = gradients * (self.cost * active)[:, None]
         mu = self.lm_damping * float(weighted_error @ weighted_error) if self.lm_damping else 0.0
         return weighted_jacobian, weighted_error, mu

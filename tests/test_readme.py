@@ -27,13 +27,20 @@ def test_readme_python_example_runs(capsys) -> None:
     assert np.all(np.isfinite(namespace["q"]))
 
 
-def test_readme_yaml_example_is_a_valid_experiment() -> None:
+def test_readme_yaml_examples_are_valid(tmp_path) -> None:
     import yaml
 
     from qp_redundancy.config import experiment_from_dict
+    from qp_redundancy.sweep import load_sweep
 
     text = (ROOT / "README.md").read_text()
-    (block,) = re.findall(r"```yaml\n(.*?)```", text, flags=re.S)
-    experiment = experiment_from_dict(yaml.safe_load(block), "README.md", ROOT)
+    experiment_block, sweep_block, *others = re.findall(r"```yaml\n(.*?)```", text, flags=re.S)
+    experiment = experiment_from_dict(yaml.safe_load(experiment_block), "README.md", ROOT)
     assert experiment.controllers["qp"].params.levels[0] == ["keep_red"]
     assert experiment.controllers["qp"].params.tasks["ee"].gain == 30
+    sweep = yaml.safe_load(sweep_block)
+    sweep["base"] = str(ROOT / "experiments" / sweep["base"])
+    (tmp_path / "sweep.yaml").write_text(yaml.safe_dump(sweep))
+    assert len(load_sweep(tmp_path / "sweep.yaml").points) == 10
+    for block in others:
+        experiment_from_dict(yaml.safe_load(block), "README.md", ROOT)

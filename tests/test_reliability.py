@@ -86,7 +86,7 @@ class NaNAt(Controller):
 
 
 def test_non_finite_commands_and_states_never_reach_the_integrator(monkeypatch) -> None:
-    simulate = importlib.import_module("qp_redundancy.simulate")  # the module, not the function
+    simulate = importlib.import_module("qp_redundancy.plant")
     real = simulate.integrate
     calls = {"n": 0}
 

@@ -91,7 +91,9 @@ def test_joint_ranges_are_the_manufacturers(scene: Scene) -> None:
                 (-big, big), (-1.69297, 3.14159), (-big, big)]
     np.testing.assert_allclose(scene.model.jnt_range, expected)
     assert [scene.model.joint(i).name for i in range(7)] == [f"joint{i}" for i in range(1, 8)]
-    assert scene.model.nu == 7  # a position actuator per joint
+    assert scene.model.nu == 14  # a position and a velocity servo per joint
+    for i in range(7):
+        assert scene.model.actuator(f"act{i + 1}").trnid[0] == i and scene.model.actuator(f"vel{i + 1}").trnid[0] == i
 
 
 def test_collision_geometry(scene: Scene) -> None:

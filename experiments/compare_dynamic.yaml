@@ -1,0 +1,37 @@
+# The comparison on MuJoCo physics: the commands drive the position/velocity servos of the
+# arm model (published link masses, gravity compensated), 5 physics steps per control tick.
+name: compare_dynamic
+scene: scenes/xarm7_obstacles.xml
+dt: 0.01
+simulation: dynamic         # MuJoCo physics through the joint servos (scenes/xarm7.xml)
+periods: 10
+trajectory:
+  pa: [0.617, -0.2, 0.199]
+  pb: [0.617, 0.2, 0.199]
+  leg_time: 1.0
+  blend: 0.1
+controllers:
+  pinv_midpoint:
+    type: pseudoinverse
+    criterion: midpoint
+    k1: 150
+    k2: 10
+    k3: 15
+    kc: 10
+  pinv_obstacle:
+    type: pseudoinverse
+    criterion: obstacle
+    k1: 150
+    k2: 10
+    k3: 15
+    kc: 10
+  weighted_qp:
+    type: weighted_qp          # tracking, two distance tasks and posture in one QP
+  hierarchical_qp:
+    type: hierarchical_qp      # [[ee], [avoid_red, avoid_green], [posture]]
+  safety_first_qp:
+    type: hierarchical_qp      # distance inequalities above tracking
+    tasks:
+      keep_red: {type: obstacle_distance, obstacle: obstacle_red, mode: inequality, min_distance: 0.03}
+      keep_green: {type: obstacle_distance, obstacle: obstacle_green, mode: inequality, min_distance: 0.03}
+    levels: [[keep_red, keep_green], [ee], [avoid_red, avoid_green], [posture]]

@@ -1,0 +1,96 @@
+"""Obstacle motion laws: where an obstacle is, and how fast it moves, at time t."""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class Motion(abc.ABC):
+    @abc.abstractmethod
+    def position(self, t: float) -> np.ndarray: ...
+
+    @abc.abstractmethod
+    def velocity(self, t: float) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class Static(Motion):
+    """p(t) = p0."""
+
+    start: np.ndarray
+
+    def position(self, t: float) -> np.ndarray:
+        return self.start.copy()
+
+    def velocity(self, t: float) -> np.ndarray:
+        return np.zeros(3)
+
+
+@dataclass(frozen=True)
+class ConstantVelocity(Motion):
+    """p(t) = p0 + v t."""
+
+    start: np.ndarray
+    rate: np.ndarray
+
+    def position(self, t: float) -> np.ndarray:
+        return self.start + self.rate * t
+
+    def velocity(self, t: float) -> np.ndarray:
+        return self.rate.copy()
+
+
+@dataclass(frozen=True)
+class Sinusoid(Motion):
+    """p(t) = p0 + A u sin(2 pi f t + phi), u the unit vector of ``axis``."""
+
+    start: np.ndarray
+    axis: np.ndarray
+    amplitude: float
+    frequency: float
+    phase: float
+
+    def position(self, t: float) -> np.ndarray:
+        return self.start + self.axis * self.amplitude * np.sin(2 * np.pi * self.frequency * t + self.phase)
+
+    def velocity(self, t: float) -> np.ndarray:
+        omega = 2 * np.pi * self.frequency
+        return self.axis * self.amplitude * omega * np.cos(omega * t + self.phase)
+
+
+@dataclass(frozen=True)
+class Waypoints(Motion):
+    """Piecewise-linear through ``points`` at ``times`` (strictly increasing); before the
+    first time at the first point, after the last at the last point."""
+
+    times: np.ndarray
+    points: np.ndarray
+
+    def _segment(self, t: float) -> int:
+        return int(np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 2))
+
+    def position(self, t: float) -> np.ndarray:
+        return np.array([np.interp(t, self.times, self.points[:, k]) for k in range(3)])
+
+    def velocity(self, t: float) -> np.ndarray:
+        if len(self.times) < 2 or t < self.times[0] or t >= self.times[-1]:
+            return np.zeros(3)
+        k = self._segment(t)
+        return (self.points[k + 1] - self.points[k]) / (self.times[k + 1] - self.times[k])
+
+
+def build_motion(spec: object, start: np.ndarray) -> Motion:
+    """The motion a (validated) config ``MotionConfig`` describes, from ``start``."""
+    start = np.asarray(start, dtype=float)
+    kind = getattr(spec, "type")
+    if kind == "constant_velocity":
+        return ConstantVelocity(start, np.asarray(spec.velocity, dtype=float))  # type: ignore[attr-defined]
+    if kind == "sinusoid":
+        axis = np.asarray(spec.axis, dtype=float)  # type: ignore[attr-defined]
+        return Sinusoid(start, axis / np.linalg.norm(axis), spec.amplitude, spec.frequency, spec.phase)  # type: ignore[attr-defined]
+    if kind == "waypoints":
+        return Waypoints(np.asarray(spec.times, dtype=float), np.asarray(spec.points, dtype=float))  # type: ignore[attr-defined]
+    raise ValueError(f"unknown motion type {kind!r}")
