@@ -4,16 +4,23 @@ A QP differential-IK controller with a task hierarchy (built on mink, solved by 
 against the classic pseudoinverse null-space law, on the same MuJoCo scene.
 """
 
-from .controllers import (
+import os as _os
+
+if not (_os.environ.get("DISPLAY") or _os.environ.get("WAYLAND_DISPLAY")):
+    # Headless: MuJoCo's offscreen renderer through EGL, unless the user chose a backend.
+    _os.environ.setdefault("MUJOCO_GL", "egl")
+
+from .controllers import (  # noqa: E402
     Controller,
     HierarchicalQpController,
     PseudoinverseController,
     WeightedQpController,
     build_controller,
 )
-from .scene import Scene
-from .simulate import Reference, State, simulate
-from .trajectory import LineTrajectory
+from .scene import Scene  # noqa: E402
+from .simulate import simulate  # noqa: E402
+from .state import Reference, State  # noqa: E402
+from .trajectory import LineTrajectory  # noqa: E402
 
 __all__ = [
     "Controller",

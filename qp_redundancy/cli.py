@@ -22,6 +22,19 @@ def _parser() -> argparse.ArgumentParser:
                      help="override a config value (YAML syntax); repeatable")
     run.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>/)")
     run.add_argument("--quiet", action="store_true", help="print only the summary")
+    run.add_argument("--render", action="store_true", help="also write replay.mp4 into the results")
+    render = commands.add_parser("render", help="write a video (or a frame) of a recorded run")
+    render.add_argument("results", type=Path, help="a folder written by run")
+    render.add_argument("--controller", action="append", default=None, help="only this controller; repeatable")
+    render.add_argument("--out", type=Path, default=None, help="output file (default RESULTS/replay.mp4)")
+    render.add_argument("--gif", action="store_true", help="a GIF instead of an MP4")
+    render.add_argument("--side-by-side", action="store_true", help="controllers side by side, not one after another")
+    render.add_argument("--seconds", type=float, default=None, help="only the first SECONDS of each run")
+    render.add_argument("--frame", type=float, default=None, metavar="T", help="a PNG of the instant T (s) instead")
+    replay = commands.add_parser("replay", help="play a recorded run in MuJoCo's viewer (needs a display)")
+    replay.add_argument("results", type=Path)
+    replay.add_argument("--controller", default=None)
+    replay.add_argument("--speed", type=float, default=1.0)
     sweep = commands.add_parser("sweep", help="run a parameter sweep over a base experiment")
     sweep.add_argument("config", type=Path, help="sweep YAML")
     sweep.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
@@ -51,7 +64,42 @@ def _run(args: argparse.Namespace) -> int:
     summary = save_result(result, out_dir)
     print(summary)
     print(f"results written to {out_dir}/", file=sys.stderr)
+    if args.render and not result.interrupted:
+        from .render import RenderError, render_video
+
+        try:
+            print(f"video written to {render_video(out_dir)}", file=sys.stderr)
+        except RenderError as exc:
+            print(f"no video: {exc}", file=sys.stderr)
+            return 1
     return 130 if result.interrupted else 0
+
+
+def _render(args: argparse.Namespace) -> int:
+    from .render import RenderError, render_frame, render_video
+
+    try:
+        if args.frame is not None:
+            out = render_frame(args.results, args.out or args.results / "frame.png", args.frame, args.controller)
+        else:
+            out = render_video(args.results, args.out, args.controller, args.gif, args.side_by_side,
+                               max_seconds=args.seconds)
+    except RenderError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT if "metrics.json" in str(exc) or "no controller" in str(exc) else 1
+    print(f"wrote {out}")
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from .render import RenderError, replay
+
+    try:
+        replay(args.results, args.controller, args.speed)
+    except RenderError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def _sweep(args: argparse.Namespace) -> int:
@@ -100,7 +148,8 @@ def main(argv: list[str] | None = None) -> int:
     quiet = getattr(args, "quiet", False)
     logging.basicConfig(level=logging.ERROR if quiet else logging.WARNING, format="%(levelname)s: %(message)s")
     try:
-        return {"run": _run, "sweep": _sweep, "report": _report, "bench": _bench}[args.command](args)
+        commands = {"run": _run, "sweep": _sweep, "report": _report, "bench": _bench, "render": _render, "replay": _replay}
+        return commands[args.command](args)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -112,8 +112,10 @@ def timeseries_csv(log: RunLog) -> str:
     header += [f"pd_{a}" for a in "xyz"] + [f"p_{a}" for a in "xyz"]
     header += [f"dist_{g}_{o}" for o in scene.obstacle_ids for g in arm]
     header += [f"margin{i+1}" for i in range(scene.nv)] + ["compute_us"]
+    header += [f"pos_{o}_{a}" for o in scene.obstacle_ids for a in "xyz"]
     distances = log.distances.transpose(0, 2, 1).reshape(log.ticks, -1)  # obstacle-major
-    table = np.column_stack([log.time, log.q, log.qdot, log.desired, log.actual, distances, log.limit_margin, log.compute_us])
+    table = np.column_stack([log.time, log.q, log.qdot, log.desired, log.actual, distances, log.limit_margin,
+                             log.compute_us, log.obstacle_positions.reshape(log.ticks, -1)])
     buffer = io.StringIO()
     writer = csv.writer(buffer)
     writer.writerow(header)

@@ -13,7 +13,7 @@
 
   <asset>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.2 0.3 0.4" rgb2="0.1 0.2 0.3" width="512" height="512"/>
-    <material name="grid" texture="grid" texrepeat="4 4" reflectance="0.1"/>
+    <material name="grid" texture="grid" texrepeat="4 4" reflectance="0"/>
   </asset>
 
   <worldbody>
