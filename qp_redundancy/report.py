@@ -141,7 +141,7 @@ def plot_runs(logs: dict[str, RunLog], out_dir: Path) -> list[Path]:
     axes[0].legend(fontsize=8, ncol=2)
     axes[-1].set_xlabel("t (s)")
     fig.suptitle("End-effector error p_d - p")
-    paths.append(_save(fig, out_dir / "ee_error.png"))
+    paths.append(save_figure(fig, out_dir / "ee_error.png"))
 
     first = next(iter(logs.values()))
     obstacles = list(first.scene.obstacle_ids)
@@ -156,7 +156,7 @@ def plot_runs(logs: dict[str, RunLog], out_dir: Path) -> list[Path]:
     axes[0, 0].legend(fontsize=8, ncol=2)
     axes[-1, 0].set_xlabel("t (s)")
     fig.suptitle("Minimum arm clearance per obstacle")
-    paths.append(_save(fig, out_dir / "clearance.png"))
+    paths.append(save_figure(fig, out_dir / "clearance.png"))
 
     fig, axes = plt.subplots(4, 2, figsize=(11, 9), sharex=True)
     lower, upper = first.scene.joint_lower, first.scene.joint_upper
@@ -170,7 +170,7 @@ def plot_runs(logs: dict[str, RunLog], out_dir: Path) -> list[Path]:
     axes.flat[7].axis("off")
     axes.flat[0].legend(fontsize=7)
     fig.suptitle("Joint positions and their limits (dashed)")
-    paths.append(_save(fig, out_dir / "joints.png"))
+    paths.append(save_figure(fig, out_dir / "joints.png"))
     return paths
 
 
@@ -198,7 +198,7 @@ def plot_periods(results: dict[str, dict[str, Any]], out_dir: Path) -> Path | No
         ax.grid(alpha=0.3)
     top.legend(fontsize=8, ncol=2)
     fig.suptitle("Per period: largest tracking error and smallest clearance")
-    return _save(fig, out_dir / "periods.png")
+    return save_figure(fig, out_dir / "periods.png")
 
 
 def per_period_table(results: dict[str, dict[str, Any]], every: int | None = None) -> str:
@@ -233,12 +233,16 @@ def per_period_csv(results: dict[str, dict[str, Any]]) -> str:
     return buffer.getvalue()
 
 
-def _save(fig: Any, path: Path) -> Path:
+def save_figure(fig: Any, path: Path) -> Path:
+    """Lay out, write (to a temporary file, then renamed) and close a figure."""
     import matplotlib.pyplot as plt
 
+    path = Path(path)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    temporary = path.with_name(f".{path.stem}.partial{path.suffix}")
+    fig.savefig(temporary, dpi=110)
     plt.close(fig)
+    os.replace(temporary, path)
     return path
 
 

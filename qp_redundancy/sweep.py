@@ -294,6 +294,8 @@ def plot_studies(outcome: SweepOutcome, rows: list[dict[str, Any]], out_dir: Pat
     import matplotlib.pyplot as plt
     import numpy as np
 
+    from .report import save_figure
+
     paths = []
     shown = [("ee_error_max_m", "EE error max (mm)", 1e3), ("min_clearance_m", "min clearance (cm)", 1e2),
              ("periods_completed", "periods completed", 1)]
@@ -337,11 +339,7 @@ def plot_studies(outcome: SweepOutcome, rows: list[dict[str, Any]], out_dir: Pat
                     axes[i, j].set_title(f"{name}: {label}", fontsize=9)
                     fig.colorbar(image, ax=axes[i, j])
         fig.suptitle(f"{outcome.sweep.name}: {study.name}")
-        fig.tight_layout()
-        path = out_dir / f"sweep_{study.name}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(save_figure(fig, out_dir / f"sweep_{study.name}.png"))
     return paths
 
 
