@@ -78,8 +78,9 @@ def load_recordings(results: Path, controllers: Sequence[str] | None = None) -> 
 def _camera() -> mujoco.MjvCamera:
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-    camera.lookat[:] = (0.35, 0.0, 0.25)
-    camera.distance, camera.azimuth, camera.elevation = 1.7, 160.0, -50.0
+    # From above and behind the end effector: the gaps between links and cylinders show.
+    camera.lookat[:] = (0.35, 0.0, 0.2)
+    camera.distance, camera.azimuth, camera.elevation = 1.5, 180.0, -75.0
     return camera
 
 

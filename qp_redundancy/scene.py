@@ -51,8 +51,8 @@ class Scene:
         try:
             model = mujoco.MjModel.from_xml_path(str(path))
         except ValueError as exc:  # MuJoCo reports XML and compile errors as ValueError.
-            first_line = str(exc).strip().splitlines()[0] if str(exc).strip() else "invalid MJCF"
-            raise SceneError(f"cannot compile scene {path}: {first_line}") from None
+            reason = " ".join(str(exc).split()) or "invalid MJCF"
+            raise SceneError(f"cannot compile scene {path}: {reason}") from None
         return cls.from_model(model, path)
 
     @classmethod

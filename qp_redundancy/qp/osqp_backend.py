@@ -19,7 +19,7 @@ from .base import QpBackend, QpSolution, checked
 DEFAULT_SETTINGS: dict[str, object] = {
     "eps_abs": 1e-8,
     "eps_rel": 1e-8,
-    "max_iter": 20000,
+    "max_iter": 4000,  # bounds a tick's worst case; typical solves take 25 to 50
     # OSQP prints a line on every solve whose polishing finds no active set, whatever
     # `verbose` says; the limits keep a margin larger than the tolerance instead.
     "polishing": False,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import qpsolvers
 
@@ -22,9 +24,11 @@ class QpsolversBackend(QpBackend):
             finite = np.isfinite(h)  # not every backend accepts +inf bounds
             G, h = (G[finite], h[finite]) if finite.any() else (None, None)
         try:
-            result = qpsolvers.solve_problem(
-                qpsolvers.Problem(P, q, G, h, A, b, lb, ub), solver=self.solver, **self.settings
-            )
+            with warnings.catch_warnings():  # conversions and statuses are reported through the result
+                warnings.simplefilter("ignore")
+                result = qpsolvers.solve_problem(
+                    qpsolvers.Problem(P, q, G, h, A, b, lb, ub), solver=self.solver, **self.settings
+                )
         except Exception as exc:  # a backend's own error is a failed solve, not a crash
             return QpSolution(None, False, f"{type(exc).__name__}: {exc}")
         return checked(result.x, "solved" if result.found else "not found", bool(result.found))
