@@ -17,19 +17,6 @@ class Motion(abc.ABC):
 
 
 @dataclass(frozen=True)
-class Static(Motion):
-    """p(t) = p0."""
-
-    start: np.ndarray
-
-    def position(self, t: float) -> np.ndarray:
-        return self.start.copy()
-
-    def velocity(self, t: float) -> np.ndarray:
-        return np.zeros(3)
-
-
-@dataclass(frozen=True)
 class ConstantVelocity(Motion):
     """p(t) = p0 + v t."""
 

@@ -7,8 +7,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-import numpy as np
-
 from .config import Experiment
 from .controllers import CONTROLLER_TYPES
 from .metrics import compute_metrics
@@ -89,7 +87,3 @@ def save_result(result: ExperimentResult, out_dir: Path) -> str:
 
 def default_out_dir(experiment: Experiment) -> Path:
     return Path("results") / experiment.name
-
-
-def endpoint_summary(metrics: dict[str, Any]) -> float:
-    return float(np.max(metrics["endpoint_errors_m"])) if metrics["endpoint_errors_m"] else float("nan")

@@ -113,12 +113,6 @@ class Scene:
     def obstacle_position(self, name: str) -> np.ndarray:
         return self.model.geom_pos[self.obstacle_ids[name]].copy()
 
-    def obstacle_velocity(self, name: str) -> np.ndarray:
-        return self.obstacle_velocities.get(name, np.zeros(3))
-
-    def obstacle_radius(self, name: str) -> float:
-        return float(self.model.geom_size[self.obstacle_ids[name], 0])
-
     def move_obstacle(
         self, name: str, pos: Sequence[float] | None = None, radius: float | None = None
     ) -> None:
