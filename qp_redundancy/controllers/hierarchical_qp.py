@@ -96,21 +96,24 @@ class HierarchicalQpController(Controller):
                 P[:nv, :nv] += WN.T @ WN
                 P.flat[: nv * n : n + 1] += mu
                 q[:nv] = -(w @ WN) if first else -((w - W @ dq) @ WN)
-            # The joint box lb <= dq + N z <= ub (a plain box on the first level), then the
-            # kept inequalities and this level's own.
-            rows = ([] if first else [N, -N]) + [G if first else G @ N for G in kept_G]
-            bounds = ([] if first else [ub - dq, dq - lb]) + [h if first else h - G @ dq for G, h in zip(kept_G, kept_h)]
-            box = (lb, ub) if first else (None, None)
+            # The joint box lb <= dq + N z <= ub (a plain box on the first level, two-sided
+            # rows N after), then the kept inequalities and this level's own.
+            rows = [G if first else G @ N for G in kept_G]
+            bounds = [h if first else h - G @ dq for G, h in zip(kept_G, kept_h)]
+            box_rows, box_lb, box_ub = (None if first else N), lb - dq, ub - dq
             if n_slack:
                 P.flat[nv * n + nv :: n + 1] = self.params.slack_cost
                 rows = [np.hstack([R, np.zeros((len(R), n_slack))]) for R in rows]
                 rows.append(np.hstack([G_k if first else G_k @ N, -np.eye(n_slack)]))
                 bounds.append(h_k if first else h_k - G_k @ dq)
                 if first:
-                    box = (np.concatenate([lb, np.full(n_slack, -np.inf)]), np.concatenate([ub, np.full(n_slack, np.inf)]))
+                    box_lb = np.concatenate([box_lb, np.full(n_slack, -np.inf)])
+                    box_ub = np.concatenate([box_ub, np.full(n_slack, np.inf)])
+                else:
+                    box_rows = np.hstack([N, np.zeros((nv, n_slack))])
             G = np.vstack(rows) if rows else None
             h = np.concatenate(bounds) if bounds else None
-            solution = backend.solve(P, q, G, h, lb=box[0], ub=box[1])
+            solution = backend.solve(P, q, G, h, lb=box_lb, ub=box_ub, B=box_rows)
             if not solution.found:
                 fallback = "zero velocity" if index == 0 else f"level {index} solution"
                 self._report(state, "solver_failure", f"hierarchical QP level {index + 1}: {solution.status}; {fallback}")

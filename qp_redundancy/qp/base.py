@@ -31,9 +31,10 @@ class QpBackend(abc.ABC):
         b: np.ndarray | None = None,
         lb: np.ndarray | None = None,
         ub: np.ndarray | None = None,
+        B: np.ndarray | None = None,
     ) -> QpSolution:
-        """Solve min 1/2 x'Px + q'x s.t. Gx <= h, Ax = b, lb <= x <= ub (dense inputs; h and
-        ub may hold +inf, lb -inf)."""
+        """Solve min 1/2 x'Px + q'x s.t. Gx <= h, Ax = b, lb <= x <= ub, or lb <= Bx <= ub
+        when B is given (dense inputs; h and ub may hold +inf, lb -inf)."""
 
 
 def checked(x: np.ndarray | None, status: str, solved: bool) -> QpSolution:

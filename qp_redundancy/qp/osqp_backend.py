@@ -1,8 +1,9 @@
 """OSQP with one persistent workspace and a fixed sparsity pattern.
 
-OSQP solves min 1/2 x'Px + q'x s.t. l <= Cx <= u. Here C stacks the box rows (identity, when
-bounds are given), the inequality rows G and the equality rows A. The pattern of P (its dense
-upper triangle) and of C (identity block, dense G and A blocks) is fixed at the first solve;
+OSQP solves min 1/2 x'Px + q'x s.t. l <= Cx <= u. Here C stacks the bounds' rows (the identity,
+or the rows of B for two-sided bounds lb <= Bx <= ub), the inequality rows G and the equality
+rows A. The pattern of P (its dense upper triangle) and of C (identity block or dense blocks)
+is fixed at the first solve;
 later solves write the new numbers straight into the workspace and start from the previous
 primal-dual solution (and, should that fail, once more from zero). Only a change of the
 problem's shape triggers a new setup.
@@ -43,40 +44,43 @@ class OsqpBackend(QpBackend):
     def __init__(self, **settings: object):
         self.settings = {**DEFAULT_SETTINGS, **settings}
         self._workspace = None  # the extension's solver object behind osqp.OSQP
-        self._key: tuple[int, int, int, bool] | None = None
+        self._key: tuple[int, int, int, int, bool] | None = None
 
-    def solve(self, P, q, G=None, h=None, A=None, b=None, lb=None, ub=None) -> QpSolution:
+    def solve(self, P, q, G=None, h=None, A=None, b=None, lb=None, ub=None, B=None) -> QpSolution:
         n = len(q)
         m_ineq = 0 if G is None else len(G)
         m_eq = 0 if A is None else len(A)
         box = lb is not None or ub is not None
-        key = (n, m_ineq, m_eq, box)
+        # The bounds' block: the identity (a box on x), or the dense rows of B.
+        m_box = (n if B is None else len(B)) if box else 0
+        key = (n, m_ineq, m_eq, m_box, B is not None)
         if key != self._key:
             self._allocate(key)
-        # Fill the preallocated numbers: rows of C are [box | G | A], bounds alike.
-        first = n if box else 0
+        # Fill the preallocated numbers: rows of C are [bounds | G | A], l and u alike.
         C, l, u = self._C, self._l, self._u
         if box:
-            l[:n] = -_INFINITY if lb is None else np.maximum(lb, -_INFINITY)
-            u[:n] = _INFINITY if ub is None else np.minimum(ub, _INFINITY)
+            l[:m_box] = -_INFINITY if lb is None else np.maximum(lb, -_INFINITY)
+            u[:m_box] = _INFINITY if ub is None else np.minimum(ub, _INFINITY)
+            if B is not None:
+                C[:m_box] = B
         if m_ineq:
-            C[first : first + m_ineq] = G
-            np.minimum(h, _INFINITY, out=u[n if box else 0 :][:m_ineq])
+            C[m_box : m_box + m_ineq] = G
+            np.minimum(h, _INFINITY, out=u[m_box : m_box + m_ineq])
         if m_eq:
-            C[first + m_ineq :] = A
-            l[first + m_ineq :] = b
-            u[first + m_ineq :] = b
+            C[m_box + m_ineq :] = A
+            l[m_box + m_ineq :] = b
+            u[m_box + m_ineq :] = b
         if self._workspace is None:
             self._setup(P, q, C.T[self._C_mask.T])
         else:
             self._workspace.update_data_vec(q=q, l=l, u=u)
-            # A box alone never changes C; otherwise write C's pattern entries column-major.
-            if not (m_ineq or m_eq):
-                values = None
-            elif box:
+            # An identity box alone never changes C; otherwise write C's pattern entries.
+            if self._dense:
+                values = C.ravel(order="F")  # every entry is in the pattern, column-major
+            elif m_ineq or m_eq:
                 values = C.T[self._C_mask.T]
             else:
-                values = C.ravel(order="F")  # every entry is in the pattern
+                values = None
             self._workspace.update_data_mat(P_x=P[self._triu], P_i=None, A_x=values, A_i=None)
         self._workspace.solve()
         if self._workspace.info.status_val != _SOLVED:
@@ -89,15 +93,16 @@ class OsqpBackend(QpBackend):
             return checked(self._workspace.solution.x, "solved", True)
         return QpSolution(None, False, str(info.status))
 
-    def _allocate(self, key: tuple[int, int, int, bool]) -> None:
+    def _allocate(self, key: tuple[int, int, int, int, bool]) -> None:
         """Buffers and the fixed pattern for a new problem shape; the next solve sets up."""
-        n, m_ineq, m_eq, box = key
-        m = (n if box else 0) + m_ineq + m_eq
+        n, m_ineq, m_eq, m_box, dense_box = key
+        m = m_box + m_ineq + m_eq
         self._C = np.zeros((m, n))
         self._C_mask = np.ones((m, n), dtype=bool)
-        if box:
+        if m_box and not dense_box:
             self._C[:n] = np.eye(n)
             self._C_mask[:n] = np.eye(n, dtype=bool)
+        self._dense = bool(self._C_mask.all())
         self._l = np.full(m, -_INFINITY)
         self._u = np.full(m, _INFINITY)
         self._triu = upper_triangle_order(n)
