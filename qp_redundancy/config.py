@@ -312,6 +312,13 @@ def _check_levels(params: HierarchicalQpParams, source: str, key: str) -> None:
 def _check_qp_solver(params: WeightedQpParams, source: str, key: str) -> None:
     import qpsolvers
 
+    from .qp.osqp_backend import check_settings
+
+    if params.solver == "osqp":
+        try:
+            check_settings(params.solver_settings)
+        except ValueError as exc:
+            raise ConfigError(source, _join(key, "solver_settings"), str(exc)) from None
     if params.solver != "osqp" and params.solver not in qpsolvers.available_solvers:
         raise ConfigError(
             source, _join(key, "solver"),

@@ -137,3 +137,12 @@ def test_scientific_notation_without_a_dot_is_a_number(tmp_path) -> None:
     path = write(tmp_path, BASE)
     path.write_text(path.read_text() + "dt: 1e-2\n")
     assert load_experiment(path).dt == 0.01
+
+
+def test_unknown_osqp_setting_is_a_config_error(tmp_path, capsys) -> None:
+    path = write(tmp_path, with_("controllers.qp.solver_settings", {"type": 1}))
+    assert main(["run", str(path)]) == 2
+    assert "controllers.qp.solver_settings: unknown OSQP setting 'type'" in capsys.readouterr().err
+    path = write(tmp_path, with_("controllers.qp.solver_settings", {"eps_abs": "tiny"}))
+    assert main(["run", str(path)]) == 2
+    assert "must be a non-negative number" in capsys.readouterr().err

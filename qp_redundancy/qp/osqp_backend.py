@@ -40,8 +40,29 @@ def upper_triangle_order(n: int) -> tuple[np.ndarray, np.ndarray]:
     return rows, cols
 
 
+# Settings a user may pass (numbers and booleans); others would only fail at the first solve.
+USER_SETTINGS = (
+    "verbose", "warm_starting", "scaling", "polishing", "rho", "sigma", "alpha", "adaptive_rho",
+    "adaptive_rho_interval", "adaptive_rho_fraction", "adaptive_rho_tolerance", "max_iter", "eps_abs",
+    "eps_rel", "eps_prim_inf", "eps_dual_inf", "scaled_termination", "check_termination", "time_limit",
+    "delta", "polish_refine_iter",
+)
+
+
+def check_settings(settings: dict[str, object]) -> None:
+    """ValueError naming the first setting OSQP would refuse."""
+    for key, value in settings.items():
+        if key not in USER_SETTINGS:
+            raise ValueError(f"unknown OSQP setting '{key}' (known: {', '.join(USER_SETTINGS)})")
+        if isinstance(value, bool):
+            continue
+        if not isinstance(value, (int, float)) or not value >= 0:  # also refuses NaN
+            raise ValueError(f"OSQP setting '{key}' must be a non-negative number, got {value!r}")
+
+
 class OsqpBackend(QpBackend):
     def __init__(self, **settings: object):
+        check_settings(settings)
         self.settings = {**DEFAULT_SETTINGS, **settings}
         self._workspace = None  # the extension's solver object behind osqp.OSQP
         self._key: tuple[int, int, int, int, bool] | None = None
