@@ -26,6 +26,10 @@ class Plant(abc.ABC):
     @abc.abstractmethod
     def apply(self, qdot: np.ndarray, tick: int) -> None: ...
 
+    @abc.abstractmethod
+    def hold(self, q: np.ndarray) -> None:
+        """Put the arm at rest at ``q`` (after a non-finite state)."""
+
 
 def integrate(q: np.ndarray, qdot: np.ndarray, dt: float) -> np.ndarray:
     """q(t + dt) = q(t) + qdot dt."""
@@ -81,7 +85,6 @@ class DynamicPlant(Plant):
         self._obstacles = {int(g): name for name, g in scene.obstacle_ids.items()}
         self._touching: set[tuple[int, int]] = set()
         self._unstable = 0
-        self.contacts = 0
 
     @property
     def q(self) -> np.ndarray:
@@ -114,7 +117,6 @@ class DynamicPlant(Plant):
             self.events.append(Event(tick, tick * self.dt, "simulation_unstable", "physics diverged; MuJoCo reset the state"))
             self._unstable = unstable
         for arm, obstacle in sorted(touching - self._touching):
-            self.contacts += 1
             self.events.append(Event(tick, tick * self.dt, "contact",
                                      f"{self.scene.geom_name(arm)} touches {self._obstacles[obstacle]}"))
         self._touching = touching

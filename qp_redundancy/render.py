@@ -141,6 +141,18 @@ class FrameRenderer:
                                 f"error {error:6.3f} mm   clearance {recording.clearance[tick] * 100:5.2f} cm"])
 
 
+def _painter(
+    results: Path, controllers: Sequence[str] | None, width: int, height: int, split: bool = False
+) -> tuple[FrameRenderer, list[Recording]]:
+    """The renderer for a results folder (its scene and reference line) and its recordings;
+    with ``split`` the width is shared out between the recordings, side by side."""
+    scene, recordings, config = load_recordings(results, controllers)
+    line = (np.asarray(config["trajectory"]["pa"], float), np.asarray(config["trajectory"]["pb"], float))
+    if split:
+        width = max(160, width // len(recordings))
+    return FrameRenderer(scene, width, height, line), recordings
+
+
 def frame_ticks(recording: Recording, fps: int = FPS, max_seconds: float | None = None) -> list[int]:
     """Ticks shown at ``fps`` frames per second of simulated time."""
     dt = recording.time[1] - recording.time[0] if len(recording.time) > 1 else 1.0 / fps
@@ -159,13 +171,8 @@ def render_video(
     to ``out`` (default RESULTS/replay.mp4 or replay.gif); returns the path written."""
     import imageio.v2 as imageio
 
-    scene, recordings, config = load_recordings(results, controllers)
-    trajectory = config["trajectory"]
-    line = (np.asarray(trajectory["pa"], float), np.asarray(trajectory["pb"], float))
+    painter, recordings = _painter(results, controllers, width, height, split=side_by_side)
     out = Path(out) if out else Path(results) / ("replay.gif" if gif else "replay.mp4")
-    if side_by_side:
-        width = max(160, width // len(recordings))
-    painter = FrameRenderer(scene, width, height, line)
     temporary = out.with_name(f".{out.stem}.partial{out.suffix}")
     fps = 12 if gif else FPS
     options = {"duration": 1000.0 / fps, "loop": 0} if gif else {"fps": fps, "codec": "libx264", "quality": 7,
@@ -196,9 +203,7 @@ def render_frame(
     """A PNG of the instant ``at`` (s), the controllers side by side."""
     from PIL import Image
 
-    scene, recordings, config = load_recordings(results, controllers)
-    line = (np.asarray(config["trajectory"]["pa"], float), np.asarray(config["trajectory"]["pb"], float))
-    painter = FrameRenderer(scene, width, height, line)
+    painter, recordings = _painter(results, controllers, width, height)
     frames = []
     for recording in recordings:
         tick = int(np.clip(np.searchsorted(recording.time, at - 1e-9), 0, len(recording.time) - 1))

@@ -39,7 +39,6 @@ class RunLog:
     events: list[Event] = field(default_factory=list)
     obstacle_positions: np.ndarray | None = None  # (ticks, obstacles, 3)
     interrupted: bool = False  # stopped early (Ctrl-C); the arrays hold the ticks done
-    contacts: int = 0  # arm-obstacle contacts begun (dynamic simulation)
 
     def truncate(self, ticks: int) -> None:
         """Keep only the first ``ticks`` records."""
@@ -140,5 +139,4 @@ def simulate(
         log.interrupted = True
         log.truncate(tick)
     log.events = sorted(controller.events + system.events, key=lambda e: e.tick)
-    log.contacts = getattr(system, "contacts", 0)
     return log

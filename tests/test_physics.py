@@ -39,7 +39,7 @@ def test_contacts_are_counted_as_events() -> None:
     scene.move_obstacle("obstacle_red", [0.45, 0.03, 0.4])  # through the forearm's path
     log = simulate(scene, PseudoinverseController(DT, k2=0.0, k3=0.0), report_trajectory(1), DT, plant="dynamic")
     contacts = [e for e in log.events if e.kind == "contact"]
-    assert log.contacts == len(contacts) >= 1
+    assert compute_metrics(log)["contacts"] == len(contacts) >= 1
     assert all(" touches obstacle_" in e.message for e in contacts)
     assert any(e.message.endswith("touches obstacle_red") for e in contacts)
 

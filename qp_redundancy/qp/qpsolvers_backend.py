@@ -21,13 +21,11 @@ class QpsolversBackend(QpBackend):
 
     def solve(self, P, q, G=None, h=None, A=None, b=None, lb=None, ub=None, B=None) -> QpSolution:
         if B is not None:  # two-sided rows become one-sided inequalities here
-            n = len(q)
             upper = np.full(len(B), np.inf) if ub is None else ub
             lower = np.full(len(B), -np.inf) if lb is None else lb
             G = np.vstack([B, -B] + ([] if G is None else [G]))
             h = np.concatenate([upper, -lower] + ([] if h is None else [h]))
             lb = ub = None
-            del n
         if G is not None:
             finite = np.isfinite(h)  # not every backend accepts +inf bounds
             G, h = (G[finite], h[finite]) if finite.any() else (None, None)
