@@ -3,12 +3,12 @@ VENV ?= .venv
 PYTHON ?= python3
 BIN := $(VENV)/bin
 
-.PHONY: demo test venv clean
+.PHONY: demo test lint format venv clean
 
 $(BIN)/qp-redundancy: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/pip install --quiet -e '.[dev]'
 	touch $@
 
 venv: $(BIN)/qp-redundancy
@@ -19,5 +19,14 @@ demo: venv
 test: venv
 	$(BIN)/python -m pytest -q
 
+lint: venv
+	$(BIN)/ruff check qp_redundancy tests examples
+	$(BIN)/ruff format --check qp_redundancy tests examples
+	$(BIN)/mypy
+
+format: venv
+	$(BIN)/ruff format qp_redundancy tests examples
+	$(BIN)/ruff check --fix qp_redundancy tests examples
+
 clean:
-	rm -rf $(VENV) results
+	rm -rf $(VENV) results build dist

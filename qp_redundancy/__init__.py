@@ -1,7 +1,9 @@
 """qp-redundancy: kinematic control of redundant manipulators.
 
 A QP differential-IK controller with a task hierarchy (built on mink, solved by OSQP)
-against the classic pseudoinverse null-space law, on the same MuJoCo scene.
+against the classic pseudoinverse null-space law, on the same MuJoCo scene. The control
+library lives in :mod:`qp_redundancy.control`; the experiment harness (configuration files,
+runs, sweeps, benchmarks, results) in :mod:`qp_redundancy.harness`.
 """
 
 import os as _os
@@ -10,29 +12,38 @@ if not (_os.environ.get("DISPLAY") or _os.environ.get("WAYLAND_DISPLAY")):
     # Headless: MuJoCo's offscreen renderer through EGL, unless the user chose a backend.
     _os.environ.setdefault("MUJOCO_GL", "egl")
 
-from .controllers import (  # noqa: E402
+from ._version import __version__  # noqa: E402
+from .control import (  # noqa: E402
     Controller,
     HierarchicalQpController,
+    LineTrajectory,
     PseudoinverseController,
+    Reference,
+    Scene,
+    State,
     WeightedQpController,
     build_controller,
+    register_controller,
+    register_task,
+    simulate,
 )
-from .scene import Scene  # noqa: E402
-from .simulate import simulate  # noqa: E402
-from .state import Reference, State  # noqa: E402
-from .trajectory import LineTrajectory  # noqa: E402
+from .errors import ConfigError, InputError, QpRedundancyError  # noqa: E402
 
 __all__ = [
+    "ConfigError",
     "Controller",
     "HierarchicalQpController",
+    "InputError",
     "LineTrajectory",
     "PseudoinverseController",
+    "QpRedundancyError",
     "Reference",
     "Scene",
     "State",
     "WeightedQpController",
+    "__version__",
     "build_controller",
+    "register_controller",
+    "register_task",
     "simulate",
 ]
-
-__version__ = "0.1.0"

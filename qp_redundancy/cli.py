@@ -1,4 +1,8 @@
-"""Command line: parse, load the config, call the library, print."""
+"""qp-redundancy: compare a QP differential-IK controller with a task hierarchy against the
+classic pseudoinverse null-space law on a redundant arm, with numbers.
+
+Commands run experiments written in YAML (or the shipped ones, by name: see `qp-redundancy
+experiments`), sweep their parameters, time the controllers, and replay recorded runs."""
 
 from __future__ import annotations
 
@@ -8,16 +12,20 @@ import os
 import sys
 from pathlib import Path
 
-from .config import ConfigError, load_experiment
+from ._version import __version__
+from .errors import ConfigError, InputError, QpRedundancyError
+from .harness.config import builtin_experiments, find_config, load_experiment
 
 EXIT_BAD_INPUT = 2
+EXIT_ENVIRONMENT = 1
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="qp-redundancy", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"qp-redundancy {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
     run = commands.add_parser("run", help="run every controller of an experiment file")
-    run.add_argument("config", type=Path, help="experiment YAML")
+    run.add_argument("config", type=Path, help="experiment YAML, or the name of a shipped experiment")
     run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
                      help="override a config value (YAML syntax); repeatable")
     run.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>/)")
@@ -45,14 +53,22 @@ def _parser() -> argparse.ArgumentParser:
     report = commands.add_parser("report", help="(re)write report.md of a results folder")
     report.add_argument("results", type=Path, help="a folder written by run or sweep")
     bench = commands.add_parser("bench", help="time the controllers of an experiment (default: the comparison)")
-    bench.add_argument("config", type=Path, nargs="?", default=Path("experiments/compare.yaml"))
+    bench.add_argument("config", type=Path, nargs="?", default=Path("compare"), help="experiment YAML or name")
     bench.add_argument("--ticks", type=int, default=None, help="ticks to time (default: the whole run)")
     bench.add_argument("--json", type=Path, default=None, help="also write every figure to this JSON file")
+    commands.add_parser("experiments", help="list the experiments shipped with the package")
     return parser
 
 
+def _experiments(args: argparse.Namespace) -> int:
+    for name, path in builtin_experiments().items():
+        first = next((line for line in path.read_text().splitlines() if line.startswith("#")), "# ")
+        print(f"{name:<20} {first.lstrip('# ').strip()}")
+    return 0
+
+
 def _run(args: argparse.Namespace) -> int:
-    from .runner import default_out_dir, run_experiment, save_result
+    from .harness.runner import default_out_dir, run_experiment, save_result
 
     experiment = load_experiment(args.config, args.overrides)
     out_dir = args.out or default_out_dir(experiment)
@@ -65,7 +81,8 @@ def _run(args: argparse.Namespace) -> int:
     print(summary)
     print(f"results written to {out_dir}/", file=sys.stderr)
     if args.render and not result.interrupted:
-        from .render import RenderError, render_video
+        from .errors import RenderError
+        from .harness.render import render_video
 
         try:
             print(f"video written to {render_video(out_dir)}", file=sys.stderr)
@@ -76,38 +93,31 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _render(args: argparse.Namespace) -> int:
-    from .render import RenderError, render_frame, render_video
+    from .harness.render import render_frame, render_video
 
-    try:
-        if args.frame is not None:
-            out = render_frame(args.results, args.out or args.results / "frame.png", args.frame, args.controller)
-        else:
-            out = render_video(args.results, args.out, args.controller, args.gif, args.side_by_side,
-                               max_seconds=args.seconds)
-    except RenderError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT if "metrics.json" in str(exc) or "no controller" in str(exc) else 1
+    if args.frame is not None:
+        out = render_frame(args.results, args.out or args.results / "frame.png", args.frame, args.controller)
+    else:
+        out = render_video(
+            args.results, args.out, args.controller, args.gif, args.side_by_side, max_seconds=args.seconds
+        )
     print(f"wrote {out}")
     return 0
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from .render import RenderError, replay
+    from .harness.render import replay
 
-    try:
-        replay(args.results, args.controller, args.speed)
-    except RenderError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+    replay(args.results, args.controller, args.speed)
     return 0
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from .sweep import load_sweep, print_progress, run_sweep, write_sweep_results
+    from .harness.sweep import load_sweep, print_progress, run_sweep, write_sweep_results
 
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", "--workers", f"expected a positive number of workers, got {args.workers}")
-    sweep = load_sweep(args.config, args.overrides)
+    sweep = load_sweep(find_config(args.config), args.overrides)
     out_dir = args.out or Path("results") / sweep.name
     outcome = run_sweep(sweep, out_dir, args.workers, args.force, print_progress)
     markdown = write_sweep_results(outcome, out_dir)
@@ -117,12 +127,9 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from .results_report import ReportError, write_report
+    from .harness.results import write_report
 
-    try:
-        path = write_report(args.results)
-    except ReportError as exc:
-        raise ConfigError(str(args.results), "", str(exc).split(": ", 1)[-1]) from None
+    path = write_report(args.results)
     print(f"wrote {path}")
     return 0
 
@@ -130,8 +137,8 @@ def _report(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     import json
 
-    from .bench import format_benchmark, run_benchmark
-    from .report import write_atomic
+    from .harness.bench import format_benchmark, run_benchmark
+    from .harness.results import write_atomic
 
     if args.ticks is not None and args.ticks < 1:
         raise ConfigError("--ticks", "--ticks", f"expected a positive number of ticks, got {args.ticks}")
@@ -148,11 +155,22 @@ def main(argv: list[str] | None = None) -> int:
     quiet = getattr(args, "quiet", False)
     logging.basicConfig(level=logging.ERROR if quiet else logging.WARNING, format="%(levelname)s: %(message)s")
     try:
-        commands = {"run": _run, "sweep": _sweep, "report": _report, "bench": _bench, "render": _render, "replay": _replay}
+        commands = {
+            "run": _run,
+            "sweep": _sweep,
+            "report": _report,
+            "bench": _bench,
+            "render": _render,
+            "replay": _replay,
+            "experiments": _experiments,
+        }
         return commands[args.command](args)
-    except ConfigError as exc:
+    except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except QpRedundancyError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_ENVIRONMENT
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from qp_redundancy.scene import Scene
+from qp_redundancy.control.scene import Scene
 from tests.helpers import SCENE
 
 

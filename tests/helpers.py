@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from qp_redundancy.trajectory import LineTrajectory
+from qp_redundancy.control.trajectory import LineTrajectory
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "scenes" / "xarm7_obstacles.xml"
@@ -22,8 +22,8 @@ def report_trajectory(periods: int = 10) -> LineTrajectory:
 def run_controller(controller, trajectory=None, obstacles=None, q0=None, joint_ranges=None):
     """Simulate one controller on the report's scene (obstacles moved, joint ranges narrowed
     ``{joint index: (lower, upper)}``, as given)."""
-    from qp_redundancy.scene import Scene
-    from qp_redundancy.simulate import simulate
+    from qp_redundancy.control.scene import Scene
+    from qp_redundancy.control.simulate import simulate
 
     scene = Scene.load(SCENE)
     scene.apply_obstacles(obstacles or {})

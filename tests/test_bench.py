@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import json
 
-from qp_redundancy.bench import NaiveMinkWeightedQp, interleaved_run
+from qp_redundancy.harness.bench import NaiveMinkWeightedQp, interleaved_run
 from qp_redundancy.cli import main
-from qp_redundancy.config import load_experiment
-from qp_redundancy.controllers import WeightedQpController
-from qp_redundancy.runner import build_scene, build_trajectory
+from qp_redundancy.harness.config import load_experiment
+from qp_redundancy.control.controllers import WeightedQpController
+from qp_redundancy.harness.runner import build_scene, build_trajectory
 from tests.helpers import ROOT
 
 TIGHT = {"eps_abs": 1e-10, "eps_rel": 1e-10}

@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from qp_redundancy.cli import main
-from qp_redundancy.config import ConfigError, load_experiment
+from qp_redundancy.harness.config import ConfigError, load_experiment
 from tests.helpers import ROOT
 
 BASE = {

@@ -7,8 +7,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from qp_redundancy.kinematics import Kinematics, arm_obstacle_distances
-from qp_redundancy.scene import Scene
+from qp_redundancy.control.kinematics import Kinematics, arm_obstacle_distances
+from qp_redundancy.control.scene import Scene
 
 STEP = 1e-6
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import mink
 import numpy as np
 
-from qp_redundancy.kinematics import Kinematics
-from qp_redundancy.limits import SOLVER_MARGIN_RAD, SOLVER_MARGIN_RAD_S, JointBoxLimit, ObstacleDistanceLimit
-from qp_redundancy.scene import JOINT_NAMES, Scene
+from qp_redundancy.control.kinematics import Kinematics
+from qp_redundancy.control.limits import SOLVER_MARGIN_RAD, SOLVER_MARGIN_RAD_S, JointBoxLimit, ObstacleDistanceLimit
+from qp_redundancy.control.scene import JOINT_NAMES, Scene
 from tests.helpers import DT
 
 

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qp_redundancy.config import ConfigError, load_experiment
-from qp_redundancy.controllers import HierarchicalQpController, PseudoinverseController, WeightedQpController
-from qp_redundancy.metrics import compute_metrics
-from qp_redundancy.motion import ConstantVelocity, Sinusoid, Waypoints
-from qp_redundancy.runner import build_motions, build_scene, run_experiment
-from qp_redundancy.scene import Scene
-from qp_redundancy.simulate import simulate
+from qp_redundancy.harness.config import ConfigError, load_experiment
+from qp_redundancy.control.controllers import HierarchicalQpController, PseudoinverseController, WeightedQpController
+from qp_redundancy.harness.metrics import compute_metrics
+from qp_redundancy.control.motion import ConstantVelocity, Sinusoid, Waypoints
+from qp_redundancy.harness.runner import build_motions, build_scene, run_experiment
+from qp_redundancy.control.scene import Scene
+from qp_redundancy.control.simulate import simulate
 from tests.helpers import DT, ROOT, SCENE, assert_limits_hold_every_tick, report_trajectory
 
 # Measured on the report's scenario, 10 periods: largest end-effector error 0.44 mm (weighted)
@@ -82,7 +82,7 @@ def test_obstacle_velocity_enters_the_distance_rate() -> None:
     """The drift term: an obstacle moving towards the arm closes the distance at n . v."""
     import mink
 
-    from qp_redundancy.kinematics import Kinematics
+    from qp_redundancy.control.kinematics import Kinematics
 
     scene = Scene.load(SCENE)
     kin = Kinematics(scene, mink.Configuration(scene.model, scene.q0), 0.2)

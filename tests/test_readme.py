@@ -30,8 +30,8 @@ def test_readme_python_example_runs(capsys) -> None:
 def test_readme_yaml_examples_are_valid(tmp_path) -> None:
     import yaml
 
-    from qp_redundancy.config import experiment_from_dict
-    from qp_redundancy.sweep import load_sweep
+    from qp_redundancy.harness.config import experiment_from_dict
+    from qp_redundancy.harness.sweep import load_sweep
 
     text = (ROOT / "README.md").read_text()
     experiment_block, sweep_block, *others = re.findall(r"```yaml\n(.*?)```", text, flags=re.S)

@@ -16,9 +16,9 @@ import pytest
 import yaml
 
 from qp_redundancy.cli import main
-from qp_redundancy.controllers import PseudoinverseController, WeightedQpController
-from qp_redundancy.controllers.base import Controller
-from qp_redundancy.report import write_atomic
+from qp_redundancy.control.controllers import PseudoinverseController, WeightedQpController
+from qp_redundancy.control.controllers.base import Controller
+from qp_redundancy.harness.results import write_atomic
 from tests.helpers import DT, ROOT, assert_limits_hold_every_tick, report_trajectory, run_controller
 
 SCENE = str(ROOT / "scenes" / "xarm7_obstacles.xml")
@@ -86,7 +86,7 @@ class NaNAt(Controller):
 
 
 def test_non_finite_commands_and_states_never_reach_the_integrator(monkeypatch) -> None:
-    simulate = importlib.import_module("qp_redundancy.plant")
+    simulate = importlib.import_module("qp_redundancy.control.plant")
     real = simulate.integrate
     calls = {"n": 0}
 
@@ -105,7 +105,7 @@ def test_non_finite_commands_and_states_never_reach_the_integrator(monkeypatch) 
 
 
 def test_a_solver_that_fails_is_counted_and_replaced_by_zero_velocity(monkeypatch) -> None:
-    from qp_redundancy.qp import base
+    from qp_redundancy.control.qp import base
 
     controller = WeightedQpController(DT)
     log_ok = run_controller(controller, trajectory=report_trajectory(1))
@@ -137,7 +137,7 @@ def test_a_solver_that_fails_is_counted_and_replaced_by_zero_velocity(monkeypatc
 
 
 def test_pseudoinverse_at_a_singularity_stays_finite() -> None:
-    from qp_redundancy.trajectory import LineTrajectory
+    from qp_redundancy.control.trajectory import LineTrajectory
 
     stretched = LineTrajectory.for_periods([0.0, 0.0, 1.2], [0.0, 0.0, 1.2], periods=1)
     log = run_controller(PseudoinverseController(DT), trajectory=stretched)

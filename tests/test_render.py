@@ -6,7 +6,8 @@ import imageio.v3 as iio
 import pytest
 
 from qp_redundancy.cli import main
-from qp_redundancy.render import FrameRenderer, RenderError, frame_ticks, load_recordings
+from qp_redundancy.errors import RenderError
+from qp_redundancy.harness.render import FrameRenderer, frame_ticks, load_recordings
 from tests.helpers import ROOT
 
 

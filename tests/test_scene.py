@@ -8,7 +8,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from qp_redundancy.scene import Scene, SceneError
+from qp_redundancy.control.scene import Scene
+from qp_redundancy.errors import SceneError
 
 from tests.helpers import ARM_ONLY, SCENE
 

@@ -8,10 +8,10 @@ import json
 import pytest
 import yaml
 
-from qp_redundancy import runner
+from qp_redundancy.harness import runner
 from qp_redundancy.cli import main
-from qp_redundancy.config import ConfigError, set_path
-from qp_redundancy.sweep import load_sweep, run_sweep, write_sweep_results
+from qp_redundancy.harness.config import ConfigError, set_path
+from qp_redundancy.harness.sweep import load_sweep, run_sweep, write_sweep_results
 from tests.helpers import ROOT
 
 BASE = {

@@ -6,10 +6,11 @@ import mink
 import numpy as np
 import pytest
 
-from qp_redundancy.controllers import HierarchicalQpController
-from qp_redundancy.kinematics import Kinematics
-from qp_redundancy.scene import Scene
-from qp_redundancy.tasks import EndEffectorPositionTask, ObstacleDistanceTask, YCriterionTask
+from qp_redundancy.control.controllers import HierarchicalQpController
+from qp_redundancy.control.kinematics import Kinematics
+from qp_redundancy.control.scene import Scene
+from qp_redundancy.control.tasks import EndEffectorPositionTask, ObstacleDistanceTask, YCriterionTask
+from qp_redundancy.control.trajectory import Sample
 from tests.helpers import DT, report_trajectory, run_controller
 
 
@@ -68,7 +69,7 @@ def test_end_effector_target_feeds_the_reference_velocity_forward(scene: Scene) 
     kin = kinematics(scene, scene.q0)
     task = EndEffectorPositionTask(kin, cost=1.0, gain=0.0, dt=DT)
     p = kin.ee_position().copy()
-    task.set_reference(p, np.array([0.0, 0.4, 0.0]), np.zeros(3))
+    task.set_reference(Sample(p, np.array([0.0, 0.4, 0.0]), np.zeros(3)))
     W, w, _ = task.compute_qp_residual(kin.configuration)
     dq = np.linalg.lstsq(W, w, rcond=None)[0]  # the task alone
     np.testing.assert_allclose(kin.ee_jacobian() @ dq, [0.0, 0.4 * DT, 0.0], atol=1e-6)

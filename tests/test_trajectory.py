@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qp_redundancy.trajectory import LegProfile, LineTrajectory
+from qp_redundancy.control.trajectory import LegProfile, LineTrajectory
 from tests.helpers import PA, PB, report_trajectory
 
 EPS = 1e-12  # jerk (< 1e3 m/s^3 here) times EPS stays below the 1e-9 tolerance

@@ -7,10 +7,10 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from qp_redundancy.controllers import HierarchicalQpController, WeightedQpController
-from qp_redundancy.scene import Scene
-from qp_redundancy.state import State
-from qp_redundancy.trajectory import Sample
+from qp_redundancy.control.controllers import HierarchicalQpController, WeightedQpController
+from qp_redundancy.control.scene import Scene
+from qp_redundancy.control.state import State
+from qp_redundancy.control.trajectory import Sample
 from tests.helpers import DT, SCENE
 
 COLLISION = {"min_distance": 0.02, "detection_distance": 0.1, "gain": 0.85}

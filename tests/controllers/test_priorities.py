@@ -6,12 +6,12 @@ import mink
 import numpy as np
 import pytest
 
-from qp_redundancy.controllers import HierarchicalQpController, WeightedQpController
-from qp_redundancy.limits import SOLVER_MARGIN_RAD_S
-from qp_redundancy.qp import make_backend
-from qp_redundancy.scene import Scene
-from qp_redundancy.state import State
-from qp_redundancy.trajectory import Sample
+from qp_redundancy.control.controllers import HierarchicalQpController, WeightedQpController
+from qp_redundancy.control.limits import SOLVER_MARGIN_RAD_S
+from qp_redundancy.control.qp import make_backend
+from qp_redundancy.control.scene import Scene
+from qp_redundancy.control.state import State
+from qp_redundancy.control.trajectory import Sample
 from tests.helpers import DT
 
 # Tracking far beyond what the speed limits allow in one tick, against a strong posture pull.

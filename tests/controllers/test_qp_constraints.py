@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from qp_redundancy.controllers import HierarchicalQpController, WeightedQpController
-from qp_redundancy.metrics import compute_metrics
+from qp_redundancy.control.controllers import HierarchicalQpController, WeightedQpController
+from qp_redundancy.harness.metrics import compute_metrics
 from tests.helpers import DT, assert_limits_hold_every_tick, report_trajectory, run_controller
 
 SAFETY_FIRST = dict(

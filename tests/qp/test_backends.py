@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qp_redundancy.qp import OsqpBackend, QpsolversBackend, make_backend
+from qp_redundancy.control.qp import OsqpBackend, QpsolversBackend, make_backend
 
 
 def random_problem(rng, n=7, m_ineq=6, m_eq=2):

@@ -1,0 +1,90 @@
+"""The controller interface: state in, joint velocity out; one registry of controller types."""
+
+from __future__ import annotations
+
+import abc
+from typing import TYPE_CHECKING, Any, ClassVar, Generic, TypeVar
+
+import numpy as np
+
+from ...errors import ConfigError
+from ..params import join, parse_dataclass
+from ..registry import Registry
+from ..state import Event
+
+if TYPE_CHECKING:
+    from ..scene import Scene
+    from ..state import Reference, State
+
+P = TypeVar("P")
+
+
+class Controller(abc.ABC, Generic[P]):
+    """A joint-velocity controller with parameters of type ``P`` (a dataclass).
+
+    ``reset(scene, q0)`` prepares it for a run; ``controller(state, reference)`` returns qdot
+    (rad/s) for one tick. Anything it must report (a failed solve and its fallback) is
+    appended to ``events``; the loop collects them. A controller type is one subclass: its
+    ``type_name``, its ``params_type``, how its parameters are read (:meth:`parse_params`)
+    and what it checks in a scene (:meth:`check_scene`), registered once with
+    :func:`register_controller`.
+
+    Args:
+        dt: the control period (s).
+        params: validated parameters; without them, ``kwargs`` (plain values, task specs as
+            dicts) are validated like a configuration file's controller entry.
+
+    Raises:
+        ConfigError: ``kwargs`` that a configuration file could not hold either.
+    """
+
+    type_name: ClassVar[str]
+    params_type: ClassVar[type[Any]]
+
+    def __init__(self, dt: float, params: P | None = None, **kwargs: Any):
+        if params is None:
+            params = self.parse_params(kwargs, "<arguments>", "")
+        elif kwargs:
+            raise ConfigError("<arguments>", next(iter(kwargs)), "give either params or keyword arguments, not both")
+        self.dt = float(dt)
+        self.params: P = params
+        self.events: list[Event] = []
+
+    @classmethod
+    def parse_params(cls, body: dict[str, Any], source: str, key: str) -> P:
+        """Validated parameters from a mapping (a configuration entry without its ``type``)."""
+        return parse_dataclass(cls.params_type, body, source, key)
+
+    @classmethod
+    def check_scene(cls, params: P, scene: Scene, dt: float, source: str, key: str) -> None:
+        """Raise ConfigError if ``scene`` or ``dt`` cannot serve ``params``; default: nothing."""
+
+    @abc.abstractmethod
+    def reset(self, scene: Scene, q0: np.ndarray) -> None:
+        """Prepare a run on ``scene`` from joint positions ``q0`` (rad)."""
+
+    @abc.abstractmethod
+    def __call__(self, state: State, reference: Reference) -> np.ndarray:
+        """qdot (rad/s, one entry per joint) for this tick."""
+
+    def _report(self, state: State, kind: str, message: str) -> None:
+        self.events.append(Event(state.tick, state.time, kind, message))
+
+
+CONTROLLER_TYPES: Registry[type[Controller[Any]]] = Registry("controller type", lambda cls: cls.type_name)
+"""Every controller type by the ``type`` a configuration names it with."""
+
+register_controller = CONTROLLER_TYPES.register
+"""Class decorator: make a :class:`Controller` subclass available to configurations."""
+
+
+def parse_controller(config: Any, source: str = "<dict>", key: str = "") -> tuple[type[Controller[Any]], Any]:
+    """The controller class and its validated parameters from ``{"type": ..., ...}``.
+
+    Raises:
+        ConfigError: not a mapping, an unknown type, or bad parameters.
+    """
+    if not isinstance(config, dict):
+        raise ConfigError(source, key, f"expected a mapping with a 'type', got {config!r}")
+    cls = CONTROLLER_TYPES.lookup(config.get("type"), source, join(key, "type"))
+    return cls, cls.parse_params({k: v for k, v in config.items() if k != "type"}, source, key)

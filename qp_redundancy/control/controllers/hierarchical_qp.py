@@ -1,0 +1,178 @@
+"""Strict task priorities: a sequence of QPs, each moving only in what the levels above leave free."""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Annotated, Any
+
+import numpy as np
+
+from ...errors import ConfigError
+from ..params import Gt, join
+from .base import register_controller
+from .qp_stack import QpController, QpParams, QpStack, stack_inequalities, stack_residuals
+
+if TYPE_CHECKING:
+    from ..scene import Scene
+    from ..state import Reference, State
+
+# Directions along which the stacked (unit-row) task Jacobians above have a singular value
+# below this count as free: moving there changes a higher task by less than 1e-6 |dz|.
+NULL_SPACE_TOLERANCE = 1e-6
+
+
+def unit_row_gram(rows: np.ndarray) -> np.ndarray:
+    """R^T R of ``rows`` with every non-zero row scaled to unit length (zero rows dropped)."""
+    squared = np.einsum("ij,ij->i", rows, rows)
+    inverse = np.divide(1.0, squared, out=np.zeros_like(squared), where=squared > 0)
+    return (rows.T * inverse) @ rows
+
+
+def null_space(gram: np.ndarray) -> np.ndarray:
+    """An orthonormal basis N (nv x r) of the null space of R, given gram = R^T R: the
+    eigenvectors whose eigenvalues (R's squared singular values) are below the tolerance^2."""
+    eigenvalues, vectors = np.linalg.eigh(gram)  # ascending
+    return vectors[:, eigenvalues < NULL_SPACE_TOLERANCE**2]
+
+
+def default_levels() -> list[list[str]]:
+    """Tracking first, then the distance tasks, then posture."""
+    return [["ee"], ["avoid_red", "avoid_green"], ["posture"]]
+
+
+@dataclass
+class HierarchicalQpParams(QpParams):
+    """Strict priorities: ``levels`` is an ordered list of lists of task names; slack_cost
+    weighs the violation of a level's own inequality tasks (1/m^2)."""
+
+    levels: list[list[str]] = field(default_factory=default_levels)
+    slack_cost: Annotated[float, Gt(0)] = 1.0
+
+
+def check_levels(params: HierarchicalQpParams, source: str, key: str) -> None:
+    """Every level non-empty, every name a defined task, no task in two levels; the tasks
+    no level names are dropped."""
+    where = join(key, "levels")
+    if not params.levels or any(not level for level in params.levels):
+        raise ConfigError(source, where, "expected a non-empty list of non-empty lists of task names")
+    seen: set[str] = set()
+    for i, level in enumerate(params.levels):
+        for j, name in enumerate(level):
+            if name not in params.tasks:
+                close = difflib.get_close_matches(name, list(params.tasks), n=1)
+                hint = f"; did you mean '{close[0]}'?" if close else f"; defined tasks: {', '.join(params.tasks)}"
+                raise ConfigError(source, f"{where}[{i}][{j}]", f"no task named '{name}'{hint}")
+            if name in seen:
+                raise ConfigError(source, f"{where}[{i}][{j}]", f"task '{name}' is placed in two levels")
+            seen.add(name)
+    params.tasks = {name: spec for name, spec in params.tasks.items() if name in seen}
+
+
+@register_controller
+class HierarchicalQpController(QpController[HierarchicalQpParams]):
+    """Level k (in the order of ``levels``) moves only in the null space of every soft task
+    above: dq = dq*_{k-1} + N_{k-1} z, N_{k-1} an orthonormal basis of the null space of the
+    stacked (row-normalised) Jacobians W_i of the soft tasks of levels 1..k-1, and solves
+
+        min_z,s  ||W_k (dq*_{k-1} + N z) - w_k||^2 + lambda ||z||^2 + c_s ||s||^2
+        s.t.     lb <= dq*_{k-1} + N z <= ub                     (joint position and speed)
+                 G_0 (dq*_{k-1} + N z) <= h_0                     (optional collision limit)
+                 G_j (dq*_{k-1} + N z) <= h_j + s*_j  for every inequality task j above
+                 G_k (dq*_{k-1} + N z) - s <= h_k     for this level's inequality tasks
+
+    with s*_j = max(0, G_j dq*_j - h_j) the slack level j could not avoid. The task velocity
+    W_i dq of every higher soft task is thus kept exactly (to the null-space tolerance), no
+    higher inequality is ever relaxed, and a level that cannot meet its own tasks is solved in
+    the least-squares sense: z = 0 is always feasible. Once the null space is empty, lower
+    levels cannot act. qdot = dq*_K / dt. Each level has its own persistent QP backend; if a
+    level fails, the previous level's solution (zero velocity for the first) is commanded and
+    the tick reported.
+    """
+
+    type_name = "hierarchical_qp"
+    params_type = HierarchicalQpParams
+
+    @classmethod
+    def parse_params(cls, body: dict[str, Any], source: str, key: str) -> HierarchicalQpParams:
+        params = super().parse_params(body, source, key)
+        check_levels(params, source, key)
+        return params
+
+    def reset(self, scene: Scene, q0: np.ndarray) -> None:
+        self.stack = QpStack.build(scene, q0, self.params, self.dt)
+        self.levels = [self.stack.split(level) for level in self.params.levels]
+        self.backends = [self.make_backend() for _ in self.levels]
+        self._eye = np.eye(scene.nv)
+
+    def __call__(self, state: State, reference: Reference) -> np.ndarray:
+        return self.solve_levels(state, reference)[-1]
+
+    def solve_levels(self, state: State, reference: Reference) -> list[np.ndarray]:
+        """qdot after each level (the last is the command); stops at a failed level."""
+        stack, configuration, dt = self.stack, self.stack.configuration, self.dt
+        stack.prepare(state, reference)
+        nv = len(state.q)
+        lb, ub = stack.joint_box.bounds(configuration, dt)
+        G_hard, h_hard = stack_inequalities(stack.hard_limits, configuration, dt)
+        kept_G = [] if G_hard is None else [G_hard]
+        kept_h = [] if h_hard is None else [h_hard]
+        gram = np.zeros((nv, nv))  # of the unit task rows of the levels so far
+        dq = np.zeros(nv)
+        N = self._eye  # basis of the free directions, padded with zero columns to nv
+        free = nv
+        results: list[np.ndarray] = []
+        for index, ((tasks, inequalities), backend) in enumerate(zip(self.levels, self.backends)):
+            G_k, h_k = stack_inequalities(inequalities, configuration, dt)
+            if free == 0 and G_k is None:
+                results.append(dq / dt)  # nothing left to move in, nothing to bound
+                continue
+            first = index == 0  # N = I and dq = 0: no change of variables yet
+            n_slack = 0 if h_k is None else len(h_k)
+            n = nv + n_slack
+            P = np.zeros((n, n))
+            q = np.zeros(n)
+            P.flat[: nv * n : n + 1] = self.params.damping
+            if tasks:
+                W, w, mu = stack_residuals(tasks, configuration)
+                WN = W if first else W @ N
+                P[:nv, :nv] += WN.T @ WN
+                P.flat[: nv * n : n + 1] += mu
+                q[:nv] = -(w @ WN) if first else -((w - W @ dq) @ WN)
+            # The joint box lb <= dq + N z <= ub (a plain box on the first level, two-sided
+            # rows N after), then the kept inequalities and this level's own.
+            rows = [G if first else G @ N for G in kept_G]
+            bounds = [h if first else h - G @ dq for G, h in zip(kept_G, kept_h)]
+            box_rows, box_lb, box_ub = (None if first else N), lb - dq, ub - dq
+            if n_slack:
+                P.flat[nv * n + nv :: n + 1] = self.params.slack_cost
+                rows = [np.hstack([R, np.zeros((len(R), n_slack))]) for R in rows]
+                rows.append(np.hstack([G_k if first else G_k @ N, -np.eye(n_slack)]))
+                bounds.append(h_k if first else h_k - G_k @ dq)
+                if first:
+                    box_lb = np.concatenate([box_lb, np.full(n_slack, -np.inf)])
+                    box_ub = np.concatenate([box_ub, np.full(n_slack, np.inf)])
+                else:
+                    box_rows = np.hstack([N, np.zeros((nv, n_slack))])
+            G = np.vstack(rows) if rows else None
+            h = np.concatenate(bounds) if bounds else None
+            solution = backend.solve(P, q, G, h, lb=box_lb, ub=box_ub, B=box_rows)
+            if not solution.found:
+                fallback = "zero velocity" if index == 0 else f"level {index} solution"
+                self._report(state, "solver_failure", f"hierarchical QP level {index + 1}: {solution.status}; {fallback}")
+                return results or [np.zeros(nv)]
+            # Inside the joint box to the letter (OSQP meets it only to its tolerance).
+            dq = np.clip(solution.x[:nv] if first else dq + N @ solution.x[:nv], lb, ub)
+            results.append(dq / dt)
+            if n_slack:
+                kept_G.append(G_k)
+                kept_h.append(h_k + np.maximum(0.0, G_k @ dq - h_k))
+            if tasks and index + 1 < len(self.levels):
+                gram += unit_row_gram(W)
+                basis = null_space(gram)
+                free = basis.shape[1]
+                # z keeps nv entries so that each level's QP keeps one shape; the entries past
+                # the null space's dimension multiply zero columns and damping holds them at 0.
+                N = np.zeros((nv, nv))
+                N[:, :free] = basis
+        return results

@@ -1,0 +1,84 @@
+"""The reference report's law: pseudoinverse tracking plus null-space gradient terms."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Annotated
+
+import mink
+import numpy as np
+
+from ..kinematics import Kinematics
+from ..params import Ge, OneOf, join
+from ..tasks.base import check_obstacle
+from .base import Controller, register_controller
+
+if TYPE_CHECKING:
+    from ..scene import Scene
+    from ..state import Reference, State
+
+FRAME_D1, FRAME_D2 = "link4", "link3"
+OBSTACLE_D1, OBSTACLE_D2 = "obstacle_red", "obstacle_green"
+
+
+@dataclass
+class PseudoinverseParams:
+    """qdot = J+ (pdot_d + K1 e) + K2 (I - J+J) xi1 + K3 (I - J+J) xi2 (see the controller);
+    K1 in 1/s, K2 and K3 unitless, Kc in 1/s."""
+
+    k1: Annotated[float, Ge(0.0)] = 150.0
+    k2: Annotated[float, Ge(0.0)] = 10.0
+    k3: Annotated[float, Ge(0.0)] = 15.0
+    kc: Annotated[float, Ge(0.0)] = 10.0
+    criterion: Annotated[str, OneOf("midpoint", "obstacle")] = "midpoint"
+
+
+@register_controller
+class PseudoinverseController(Controller[PseudoinverseParams]):
+    """qdot = J+ (pdot_d + K1 (p_d - p)) + K2 (I - J+J) xi1 + K3 (I - J+J) xi2.
+
+    J is the 3 x 7 position Jacobian of site ``ee`` and J+ its Moore-Penrose pseudoinverse.
+    xi_i is a gradient of a criterion D_i on the y-coordinate of a frame origin (frame 4 for
+    D1, frame 3 for D2), with J_y(j) the y-row of that origin's Jacobian:
+
+    ``criterion: obstacle`` (the report's formulas, gradient *ascent*, so the distance grows):
+        D1 = 1/2 Kc (y_4 - y_red)^2,    xi1 = +grad D1 = Kc (y_4 - y_red) J_y(4)^T
+        D2 = 1/2 Kc (y_3 - y_green)^2,  xi2 = +grad D2 = Kc (y_3 - y_green) J_y(3)^T
+    ``criterion: midpoint`` (both origins pulled to the mid-plane, gradient *descent*):
+        D_i = 1/2 Kc (y_j - y_mid)^2,   xi_i = -grad D_i = -Kc (y_j - y_mid) J_y(j)^T
+    with y_mid = (y_red + y_green) / 2. The obstacles' y are read from the scene every tick.
+    """
+
+    type_name = "pseudoinverse"
+    params_type = PseudoinverseParams
+
+    @classmethod
+    def check_scene(cls, params: PseudoinverseParams, scene: Scene, dt: float, source: str, key: str) -> None:
+        for obstacle in (OBSTACLE_D1, OBSTACLE_D2):
+            check_obstacle(scene, obstacle, source, join(key, "criterion"))
+
+    def reset(self, scene: Scene, q0: np.ndarray) -> None:
+        self.scene = scene
+        self.kinematics = Kinematics(scene, mink.Configuration(scene.model, q0), distance_cutoff=0.0)
+        self._eye = np.eye(scene.nv)
+
+    def _criterion_gradients(self) -> tuple[np.ndarray, np.ndarray]:
+        kin, p = self.kinematics, self.params
+        y_red = self.scene.model.geom_pos[self.scene.obstacle_ids[OBSTACLE_D1], 1]
+        y_green = self.scene.model.geom_pos[self.scene.obstacle_ids[OBSTACLE_D2], 1]
+        y1, y2 = kin.frame_origin(FRAME_D1)[1], kin.frame_origin(FRAME_D2)[1]
+        grad_y1, grad_y2 = kin.frame_jacobian(FRAME_D1)[1], kin.frame_jacobian(FRAME_D2)[1]
+        if p.criterion == "obstacle":
+            return p.kc * (y1 - y_red) * grad_y1, p.kc * (y2 - y_green) * grad_y2
+        y_mid = 0.5 * (y_red + y_green)
+        return -p.kc * (y1 - y_mid) * grad_y1, -p.kc * (y2 - y_mid) * grad_y2
+
+    def __call__(self, state: State, reference: Reference) -> np.ndarray:
+        kin, p = self.kinematics, self.params
+        kin.update(state.q)
+        jacobian = kin.ee_jacobian()
+        pinv = np.linalg.pinv(jacobian)
+        null_space = self._eye - pinv @ jacobian
+        error = reference.position - kin.ee_position()
+        xi1, xi2 = self._criterion_gradients()
+        return pinv @ (reference.velocity + p.k1 * error) + null_space @ (p.k2 * xi1 + p.k3 * xi2)

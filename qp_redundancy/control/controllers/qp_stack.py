@@ -1,0 +1,203 @@
+"""What both QP controllers share: their parameters, the tasks and limits built from them,
+and the per-tick assembly of least-squares residuals and inequality rows."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Annotated, Any, Generic, TypeVar
+
+import mink
+from mink.tasks.task import BaseTask
+import numpy as np
+
+from ...errors import ConfigError
+from ..kinematics import Kinematics
+from ..limits import CollisionLimitSpec, JointBoxLimit, ObstacleDistanceLimit
+from ..params import Ge, Gt, Le, join, parse_dataclass
+from ..qp import check_backend, make_backend
+from ..qp.base import QpBackend
+from ..tasks import (
+    TASK_TYPES,
+    BuildContext,
+    EePositionSpec,
+    ObstacleDistanceSpec,
+    PostureSpec,
+    TaskSpec,
+    TracksReference,
+)
+from .base import Controller
+
+if TYPE_CHECKING:
+    from ..scene import Scene
+    from ..state import Reference, State
+
+
+def default_tasks() -> dict[str, TaskSpec]:
+    """The tuned default stack: tracking, one distance task per cylinder, posture."""
+    return {
+        "ee": EePositionSpec(),
+        "avoid_red": ObstacleDistanceSpec(obstacle="obstacle_red"),
+        "avoid_green": ObstacleDistanceSpec(obstacle="obstacle_green"),
+        "posture": PostureSpec(),
+    }
+
+
+@dataclass
+class QpParams:
+    """Parameters every QP controller has (damping lambda in m^2-free units of dq^2,
+    velocity limit in rad/s, position-limit gain in (0, 1])."""
+
+    tasks: dict[str, TaskSpec] = field(default_factory=default_tasks, metadata={"parsed_by_owner": True})
+    damping: Annotated[float, Ge(0.0)] = 1e-4
+    velocity_limit: Annotated[float, Gt(0)] = math.pi
+    position_limit_gain: Annotated[float, Gt(0), Le(1.0)] = 0.95
+    collision_limit: CollisionLimitSpec | None = None
+    solver: str = "osqp"
+    solver_settings: dict[str, Any] = field(default_factory=dict)
+
+
+def parse_tasks(raw: Any, source: str, key: str) -> dict[str, TaskSpec]:
+    """Tasks merge into the defaults: a known name overrides fields, a new name needs
+    ``type``, and ``null`` removes a default task."""
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        raise ConfigError(source, key, f"expected a mapping of task names, got {raw!r}")
+    tasks = default_tasks()
+    for name, body in raw.items():
+        name = str(name)
+        where = join(key, name)
+        if body is None:
+            tasks.pop(name, None)
+            continue
+        if not isinstance(body, dict):
+            raise ConfigError(source, where, f"expected a mapping, got {body!r}")
+        default_kind = tasks[name].type_name if name in tasks else None
+        spec_type = TASK_TYPES.lookup(body.get("type", default_kind), source, join(where, "type"))
+        base = tasks.get(name) if isinstance(tasks.get(name), spec_type) else None
+        fields = {k: v for k, v in body.items() if k != "type"}
+        tasks[name] = parse_dataclass(spec_type, fields, source, where, base)
+    return tasks
+
+
+Q = TypeVar("Q", bound=QpParams)
+
+
+class QpController(Controller[Q], Generic[Q]):
+    """Base of the QP controllers: reads the task stack and checks it against the scene."""
+
+    @classmethod
+    def parse_params(cls, body: dict[str, Any], source: str, key: str) -> Q:
+        body = dict(body)
+        raw_tasks = body.pop("tasks", None)
+        params = parse_dataclass(cls.params_type, body, source, key)
+        params.tasks = parse_tasks(raw_tasks, source, join(key, "tasks"))
+        try:
+            check_backend(params.solver, params.solver_settings)
+        except ConfigError as exc:
+            raise ConfigError(source, join(key, exc.key), exc.expected) from None
+        return params  # type: ignore[no-any-return]
+
+    @classmethod
+    def check_scene(cls, params: Q, scene: Scene, dt: float, source: str, key: str) -> None:
+        for name, spec in params.tasks.items():
+            spec.check(scene, dt, source, join(join(key, "tasks"), name))
+
+    def make_backend(self) -> QpBackend:
+        """A new persistent backend with this controller's solver and settings."""
+        return make_backend(self.params.solver, **self.params.solver_settings)
+
+
+def distance_cutoff(params: QpParams) -> float:
+    """Farthest distance any task or limit looks at (m): distances beyond it are never computed."""
+    reach = [spec.distance_reach() for spec in params.tasks.values()]
+    if params.collision_limit is not None:
+        reach.append(params.collision_limit.detection_distance)
+    return max([0.0, *reach]) + 1e-3
+
+
+def task_residual(task: BaseTask, configuration: mink.Configuration) -> tuple[np.ndarray, np.ndarray, float]:
+    """(W, w, mu) of one task, its cost being ||W dq - w||^2 + mu ||dq||^2.
+
+    A task without a residual form (mink allows ``None``) gives its objective (H, c) with
+    cost 1/2 dq'H dq + c'dq; it is factored here as H = V S V^T, W = S^1/2 V^T and
+    w = -S^-1/2 V^T c (c lies in H's range for every least-squares task).
+    """
+    residual = task.compute_qp_residual(configuration)
+    if residual is not None:
+        return residual
+    H, c = task.compute_qp_objective(configuration)
+    eigenvalues, vectors = np.linalg.eigh(0.5 * (H + H.T))
+    keep = eigenvalues > 1e-12 * max(1.0, float(eigenvalues.max(initial=0.0)))
+    root = np.sqrt(eigenvalues[keep])
+    W = root[:, None] * vectors[:, keep].T
+    w = -(vectors[:, keep].T @ c) / root
+    # 1/2 dq'H dq + c'dq = 1/2 ||W dq - w||^2 + const: scale to the residual convention.
+    return W / math.sqrt(2.0), w / math.sqrt(2.0), 0.0
+
+
+def stack_residuals(
+    tasks: list[BaseTask], configuration: mink.Configuration
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """(W, w, mu): stacked cost-weighted Jacobians and errors, so that the tasks' cost is
+    ||W dq - w||^2, and their summed Levenberg-Marquardt term mu."""
+    residuals = [task_residual(task, configuration) for task in tasks]
+    W = np.vstack([r[0] for r in residuals])
+    w = np.concatenate([r[1] for r in residuals])
+    return W, w, float(sum(r[2] for r in residuals))
+
+
+def stack_inequalities(
+    limits: list[mink.Limit], configuration: mink.Configuration, dt: float
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(G, h) of every active limit stacked, G dq <= h; (None, None) when none is active."""
+    constraints = [limit.compute_qp_inequalities(configuration, dt) for limit in limits]
+    active = [c for c in constraints if not c.inactive]
+    if not active:
+        return None, None
+    return np.vstack([c.G for c in active]), np.concatenate([c.h for c in active])
+
+
+@dataclass
+class QpStack:
+    """The named objectives of one QP controller and its always-on hard limits: the joint
+    box (position and speed) and the optional collision limit rows."""
+
+    kinematics: Kinematics
+    objectives: dict[str, mink.Task | mink.Limit]
+    joint_box: JointBoxLimit
+    hard_limits: list[mink.Limit]
+    trackers: list[TracksReference]
+
+    @classmethod
+    def build(cls, scene: Scene, q0: np.ndarray, params: QpParams, dt: float) -> QpStack:
+        """Build every task and limit of ``params`` on one shared kinematic cache."""
+        kinematics = Kinematics(scene, mink.Configuration(scene.model, q0), distance_cutoff(params))
+        context = BuildContext(kinematics, dt, np.asarray(q0, dtype=float))
+        objectives = {name: spec.build(context) for name, spec in params.tasks.items()}
+        box = JointBoxLimit(kinematics, params.velocity_limit, params.position_limit_gain)
+        hard: list[mink.Limit] = []
+        if params.collision_limit is not None:
+            c = params.collision_limit
+            hard += [
+                ObstacleDistanceLimit(kinematics, name, c.min_distance, c.detection_distance, c.gain)
+                for name in scene.obstacle_ids
+            ]
+        trackers = [o for o in objectives.values() if isinstance(o, TracksReference)]
+        return cls(kinematics, objectives, box, hard, trackers)
+
+    @property
+    def configuration(self) -> mink.Configuration:
+        return self.kinematics.configuration
+
+    def prepare(self, state: State, reference: Reference) -> None:
+        """Forward kinematics once for this tick, and the tracking targets moved."""
+        self.kinematics.update(state.q)
+        for tracker in self.trackers:
+            tracker.set_reference(reference)
+
+    def split(self, names: list[str]) -> tuple[list[mink.Task], list[mink.Limit]]:
+        """The soft tasks and the inequality objectives among ``names``."""
+        chosen = [self.objectives[n] for n in names]
+        return [o for o in chosen if isinstance(o, BaseTask)], [o for o in chosen if isinstance(o, mink.Limit)]

@@ -1,0 +1,55 @@
+"""Registries: a type's name in a configuration file -> the class that implements it.
+
+Each kind of pluggable part (task types, controller types, QP backends) has one registry; a
+class registers itself once, where it is defined, with the registry's decorator. Code outside
+the package registers its own types the same way.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Callable, Iterator, Mapping
+from typing import Generic, TypeVar
+
+from ..errors import ConfigError
+
+T = TypeVar("T")
+
+
+class Registry(Mapping[str, T], Generic[T]):
+    """Named entries of one kind; ``register`` is a decorator.
+
+    Args:
+        kind: what the entries are, in words ("task type"), for error messages.
+        name_of: how to read an entry's registered name.
+    """
+
+    def __init__(self, kind: str, name_of: Callable[[T], str]):
+        self.kind = kind
+        self._name_of = name_of
+        self._entries: dict[str, T] = {}
+
+    def register(self, entry: T) -> T:
+        """Add ``entry`` under its name; a second entry of the same name is refused."""
+        name = self._name_of(entry)
+        if name in self._entries and self._entries[name] is not entry:
+            raise ValueError(f"{self.kind} '{name}' is already registered")
+        self._entries[name] = entry
+        return entry
+
+    def lookup(self, name: object, source: str, key: str) -> T:
+        """The entry named ``name``, or a ConfigError at ``key`` listing the known ones."""
+        if isinstance(name, str) and name in self._entries:
+            return self._entries[name]
+        close = difflib.get_close_matches(name, list(self._entries), n=1) if isinstance(name, str) else []
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise ConfigError(source, key, f"expected one of {', '.join(self._entries)}, got {name!r}{hint}")
+
+    def __getitem__(self, name: str) -> T:
+        return self._entries[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._entries)
+
+    def __len__(self) -> int:
+        return len(self._entries)

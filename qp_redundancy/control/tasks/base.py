@@ -1,0 +1,109 @@
+"""What every task type shares: its parameter class, how it is built, what it checks.
+
+A task type is one :class:`TaskSpec` subclass (a dataclass of its parameters) registered with
+:func:`register_task`. The spec builds the mink object the QP uses (a :class:`mink.Task` for a
+least-squares objective, or a :class:`mink.Limit` for an inequality task) and checks, once the
+scene is known, that the scene has what it needs. mink's convention holds throughout: a task
+has an error e(q) and a Jacobian J(q), and the QP asks for a displacement dq = qdot dt with
+J dq = -alpha e, weighted by the task's cost. Gains here are given in 1/s (like the
+pseudoinverse law's K1) and turned into alpha = gain dt.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar, Protocol, runtime_checkable
+
+import mink
+import numpy as np
+
+from ...errors import ConfigError
+from ..params import join
+from ..registry import Registry
+
+if TYPE_CHECKING:
+    from ..kinematics import Kinematics
+    from ..scene import Scene
+    from ..state import Reference
+
+
+def unitless_gain(gain_per_second: float, dt: float) -> float:
+    """alpha = gain dt, the fraction of the error a task corrects in one tick.
+
+    Args:
+        gain_per_second: the task gain (1/s).
+        dt: the control period (s).
+
+    Returns:
+        alpha in [0, 1].
+
+    Raises:
+        ValueError: gain * dt outside [0, 1] (the config layer reports it earlier as a
+            ConfigError).
+    """
+    alpha = gain_per_second * dt
+    if not 0.0 <= alpha <= 1.0:
+        raise ValueError(f"gain * dt must lie in [0, 1], got {gain_per_second} * {dt} = {alpha}")
+    return alpha
+
+
+@dataclass(frozen=True)
+class BuildContext:
+    """What a spec needs to build its mink object.
+
+    Attributes:
+        kinematics: the per-tick cache shared by every task and limit of the controller.
+        dt: the control period (s).
+        q0: the configuration the run starts from (rad).
+    """
+
+    kinematics: Kinematics
+    dt: float
+    q0: np.ndarray
+
+
+@runtime_checkable
+class TracksReference(Protocol):
+    """A task whose target moves with the reference each tick (e.g. end-effector tracking)."""
+
+    def set_reference(self, reference: Reference) -> None: ...
+
+
+@dataclass
+class TaskSpec:
+    """Parameters of one task type. Subclasses are dataclasses and set ``type_name``."""
+
+    type_name: ClassVar[str]
+
+    def build(self, context: BuildContext) -> mink.Task | mink.Limit:
+        """The mink task (least squares) or limit (inequality) these parameters describe."""
+        raise NotImplementedError
+
+    def check(self, scene: Scene, dt: float, source: str, key: str) -> None:
+        """Raise ConfigError (at ``key``, the task's own key) if the scene or dt cannot serve
+        these parameters. The default checks nothing."""
+
+    def distance_reach(self) -> float:
+        """The farthest arm-obstacle distance (m) this task looks at; 0 if it reads none."""
+        return 0.0
+
+
+def check_gain(gain: float, dt: float, source: str, key: str) -> None:
+    """A task gain (1/s) must correct at most the whole error in one tick: gain dt <= 1."""
+    if gain * dt > 1.0:
+        raise ConfigError(source, join(key, "gain"), f"expected gain * dt <= 1 (dt = {dt}), got {gain}")
+
+
+def check_obstacle(scene: Scene, name: str, source: str, key: str) -> None:
+    """The scene must have an obstacle called ``name``."""
+    if name not in scene.obstacle_ids:
+        raise ConfigError(
+            source, key, f"needs obstacle '{name}' in the scene (scene has: {', '.join(scene.obstacle_ids) or 'none'})"
+        )
+
+
+TASK_TYPES: Registry[type[TaskSpec]] = Registry("task type", lambda cls: cls.type_name)
+"""Every task type by the ``type`` a configuration names it with."""
+
+register_task = TASK_TYPES.register
+"""Class decorator: make a :class:`TaskSpec` subclass available to configurations."""

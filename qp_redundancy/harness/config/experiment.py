@@ -1,0 +1,232 @@
+"""An experiment from YAML: typed, validated against its scene, with ``--set`` overrides.
+
+Every problem in a file becomes one :class:`~qp_redundancy.errors.ConfigError` whose message
+names the file, the dotted key and what was expected; nothing is run or written before the
+whole file passes, including the preconditions of the run (a dynamic run's servos and time
+step).
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any
+
+from ...control.controllers import Controller, parse_controller
+from ...control.params import Ge, Gt, Le, OneOf, parse_dataclass, plain
+from ...control.scene import Scene
+from ...errors import ConfigError, SceneError
+from .overrides import apply_overrides
+from .yaml_io import read_yaml
+
+DATA = Path(__file__).resolve().parents[2] / "data"
+BUILTIN_EXPERIMENTS = DATA / "experiments"
+BUILTIN_SCENES = DATA / "scenes"
+
+
+@dataclass
+class TrajectoryConfig:
+    """The periodic line: end points PA and PB (m, world frame), leg time (s), blend
+    fraction, and the first leg's start (default: the midpoint of PA-PB)."""
+
+    pa: list[float] = field(default_factory=lambda: [0.617, -0.2, 0.199])
+    pb: list[float] = field(default_factory=lambda: [0.617, 0.2, 0.199])
+    leg_time: Annotated[float, Gt(0)] = 1.0
+    blend: Annotated[float, Gt(0), Le(0.5)] = 0.1
+    start: list[float] | None = None
+
+
+@dataclass
+class MotionConfig:
+    """constant_velocity: p0 + velocity t; sinusoid: p0 + amplitude u sin(2 pi frequency t +
+    phase), u = axis / |axis|; waypoints: piecewise-linear through points at times."""
+
+    type: Annotated[str, OneOf("constant_velocity", "sinusoid", "waypoints")] = "constant_velocity"
+    velocity: list[float] | None = None
+    axis: list[float] | None = None
+    amplitude: Annotated[float, Ge(0.0)] = 0.0
+    frequency: Annotated[float, Ge(0.0)] = 0.0
+    phase: float = 0.0
+    times: list[float] | None = None
+    points: list[list[float]] | None = None
+
+
+@dataclass
+class ObstacleConfig:
+    """Where an obstacle of the scene is moved (m), its new radius (m) and its motion law."""
+
+    pos: list[float] | None = None
+    radius: Annotated[float, Gt(0)] | None = None
+    motion: MotionConfig | None = None
+
+
+def _check_motion(motion: MotionConfig, source: str, key: str) -> None:
+    def vector(name: str, value: Any) -> None:
+        if value is None or len(value) != 3:
+            raise ConfigError(source, f"{key}.{name}", f"expected 3 components for a {motion.type} motion, got {value!r}")
+
+    if motion.type == "constant_velocity":
+        vector("velocity", motion.velocity)
+    elif motion.type == "sinusoid":
+        vector("axis", motion.axis)
+        if not any(motion.axis or []):
+            raise ConfigError(source, f"{key}.axis", "expected a non-zero axis")
+    else:
+        times, points = motion.times, motion.points
+        if not times or not points or len(times) != len(points):
+            raise ConfigError(source, f"{key}.points", "expected as many points as times (at least one)")
+        if any(b <= a for a, b in zip(times, times[1:])):
+            raise ConfigError(source, f"{key}.times", f"expected strictly increasing times, got {times}")
+        for i, point in enumerate(points):
+            if len(point) != 3:
+                raise ConfigError(source, f"{key}.points[{i}]", f"expected 3 coordinates, got {len(point)}")
+
+
+@dataclass
+class ControllerConfig:
+    """One controller of an experiment: its class and validated parameters."""
+
+    cls: type[Controller[Any]]
+    params: Any
+
+    @property
+    def type(self) -> str:
+        return self.cls.type_name
+
+    def build(self, dt: float) -> Controller[Any]:
+        return self.cls(dt, self.params)
+
+
+@dataclass
+class Experiment:
+    """Every controller on one scenario: scene, control period dt (s), periods, the speed
+    limit the metrics score against (rad/s), kinematic or dynamic plant, the line, obstacle
+    overrides and the controllers."""
+
+    name: str = "experiment"
+    scene: str = "scenes/xarm7_obstacles.xml"
+    dt: Annotated[float, Gt(0)] = 0.01
+    periods: Annotated[int, Ge(1)] = 10
+    velocity_limit: Annotated[float, Gt(0)] = math.pi
+    simulation: Annotated[str, OneOf("kinematic", "dynamic")] = "kinematic"
+    trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
+    obstacles: dict[str, ObstacleConfig] = field(default_factory=dict)
+    controllers: dict[str, ControllerConfig] = field(default_factory=dict, metadata={"parsed_by_owner": True})
+    source: str = field(default="<dict>", metadata={"internal": True})
+    scene_path: Path = field(default=Path(), metadata={"internal": True})
+
+    def resolved(self) -> dict[str, Any]:
+        """The configuration as run, every default filled in, controllers with their type."""
+        out = plain(self)
+        out["controllers"] = {name: {"type": c.type, **plain(c.params)} for name, c in self.controllers.items()}
+        return out  # type: ignore[no-any-return]
+
+
+def resolve_scene(scene: str, config_dir: Path) -> Path:
+    """A scene path: absolute, or relative to the config's folder, the working folder, the
+    config folder's parent, or the shipped scenes, first match."""
+    path = Path(scene)
+    if path.is_absolute():
+        return path
+    for root in (config_dir, Path.cwd(), config_dir.parent, DATA):
+        if (root / path).is_file():
+            return (root / path).resolve()
+    return (Path.cwd() / path).resolve()
+
+
+def _check_dynamic(experiment: Experiment, scene: Scene, source: str) -> None:
+    """A dynamic run needs a position servo per joint and dt a multiple of the time step."""
+    model = scene.model
+    if model.nu < scene.nv:
+        raise ConfigError(
+            source, "simulation", f"dynamic simulation needs a position actuator per joint; the scene has {model.nu}"
+        )
+    steps = experiment.dt / model.opt.timestep
+    if abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
+        raise ConfigError(
+            source, "dt", f"expected a multiple of the scene's timestep {model.opt.timestep} s for a dynamic run, got {experiment.dt}"
+        )
+
+
+def experiment_from_dict(raw: Any, source: str = "<dict>", config_dir: Path | None = None) -> Experiment:
+    """A validated :class:`Experiment` from a raw mapping (as loaded from YAML).
+
+    Raises:
+        ConfigError: anything wrong in the mapping, its scene or its controllers.
+    """
+    if not isinstance(raw, dict):
+        raise ConfigError(source, "", f"expected a mapping of experiment keys, got {type(raw).__name__}")
+    body = dict(raw)
+    controllers_raw = body.pop("controllers", None)
+    experiment = parse_dataclass(Experiment, body, source)
+    experiment.source = source
+    if not controllers_raw or not isinstance(controllers_raw, dict):
+        raise ConfigError(source, "controllers", "expected a non-empty mapping of controller names to {type: ...}")
+    for point in ("pa", "pb", "start"):
+        value = getattr(experiment.trajectory, point)
+        if value is not None and len(value) != 3:
+            raise ConfigError(source, f"trajectory.{point}", f"expected 3 coordinates, got {len(value)}")
+    experiment.scene_path = resolve_scene(experiment.scene, config_dir or Path.cwd())
+    try:
+        scene = Scene.load(experiment.scene_path)
+    except SceneError as exc:
+        raise ConfigError(source, "scene", str(exc)) from None
+    names = list(scene.obstacle_ids)
+    for name, obstacle in experiment.obstacles.items():
+        where = f"obstacles.{name}"
+        if name not in names:
+            close = difflib.get_close_matches(name, names, n=1)
+            hint = f"did you mean '{close[0]}'?" if close else f"scene has: {', '.join(names) or 'none'}"
+            raise ConfigError(source, where, f"no obstacle of that name in the scene; {hint}")
+        if obstacle.pos is not None and len(obstacle.pos) != 3:
+            raise ConfigError(source, f"{where}.pos", f"expected 3 coordinates, got {len(obstacle.pos)}")
+        if obstacle.motion is not None:
+            _check_motion(obstacle.motion, source, f"{where}.motion")
+    if experiment.simulation == "dynamic":
+        _check_dynamic(experiment, scene, source)
+    for name, body_ in controllers_raw.items():
+        key = f"controllers.{name}"
+        cls, params = parse_controller(body_, source, key)
+        cls.check_scene(params, scene, experiment.dt, source, key)
+        experiment.controllers[str(name)] = ControllerConfig(cls, params)
+    return experiment
+
+
+def builtin_experiments() -> dict[str, Path]:
+    """The experiments shipped with the package, by name (file stem)."""
+    return {path.stem: path for path in sorted(BUILTIN_EXPERIMENTS.glob("*.yaml"))}
+
+
+def find_config(path: str | Path) -> Path:
+    """``path`` as given if it exists, else a shipped experiment of that name
+    (``compare`` or ``compare.yaml``), else ``path`` (reading it then reports it missing)."""
+    candidate = Path(path)
+    if candidate.is_file():
+        return candidate
+    shipped = builtin_experiments().get(candidate.stem if candidate.suffix in ("", ".yaml") else "")
+    if shipped is not None and len(candidate.parts) <= 2:
+        return shipped
+    return candidate
+
+
+def load_experiment(path: str | Path, overrides: list[str] | None = None) -> Experiment:
+    """Read, override and validate an experiment file (or a shipped experiment by name).
+
+    Raises:
+        ConfigError: the file is missing or anything in it is wrong.
+    """
+    path = find_config(path)
+    raw = read_yaml(path)
+    if raw is None:
+        raw = {}
+    if isinstance(raw, dict):
+        raw = apply_overrides(raw, overrides or [], str(path))
+    return experiment_from_dict(raw, str(path), path.parent)
+
+
+def params_from_kwargs(kind: str, kwargs: dict[str, Any]) -> Any:
+    """Controller parameters from Python keyword arguments, validated like a config."""
+    return parse_controller({"type": kind, **kwargs}, source="<arguments>")[1]
+

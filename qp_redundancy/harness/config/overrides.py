@@ -1,0 +1,67 @@
+"""``--set KEY.PATH=VALUE`` overrides on a raw configuration mapping."""
+
+from __future__ import annotations
+
+import copy
+import fnmatch
+import re
+from typing import Any
+
+import yaml
+
+from ...errors import ConfigError
+from .yaml_io import parse_value
+
+
+def set_path(raw: dict[str, Any], path: str, value: Any, source: str) -> None:
+    """Set dotted ``path`` in a raw mapping to ``value``, creating missing mappings.
+
+    A segment with glob characters (``controllers.*.k1``) applies to every existing key it
+    matches; one with braces (``tasks.avoid_{red,green}.cost``) to each alternative, created
+    if missing.
+
+    Raises:
+        ConfigError: a glob that matches nothing, or a path through a value that is not a
+            mapping.
+    """
+    parts = path.split(".")
+    nodes = [raw]
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        following = []
+        for node in nodes:
+            braces = re.fullmatch(r"(.*)\{([^{}]*)\}(.*)", part)
+            if braces:
+                keys = [f"{braces[1]}{alt}{braces[3]}" for alt in braces[2].split(",")]
+            elif any(c in part for c in "*?["):
+                keys = [k for k in node if fnmatch.fnmatchcase(str(k), part)]
+                if not keys:
+                    where = ".".join(parts[: i + 1])
+                    raise ConfigError(source, where, f"matches no key (has: {', '.join(map(str, node)) or 'none'})")
+            else:
+                keys = [part]
+            for key in keys:
+                if last:
+                    node[key] = copy.deepcopy(value)
+                    continue
+                child = node.get(key)
+                if child is None:
+                    child = node[key] = {}
+                if not isinstance(child, dict):
+                    raise ConfigError(source, ".".join(parts[: i + 1]), f"is not a mapping, cannot set '{path}'")
+                following.append(child)
+        nodes = following
+
+
+def apply_overrides(raw: dict[str, Any], overrides: list[str], source: str) -> dict[str, Any]:
+    """Apply ``key.path=value`` (value in YAML) overrides to a raw configuration mapping."""
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(source, item, "--set expects KEY.PATH=VALUE")
+        path, text = item.split("=", 1)
+        try:
+            value = parse_value(text)
+        except yaml.YAMLError:
+            raise ConfigError(source, path, f"--set value is not valid YAML: {text!r}") from None
+        set_path(raw, path, value, source)
+    return raw

@@ -1,0 +1,148 @@
+"""Per-run figures, computed from a :class:`RunLog` alone (never from the controller)."""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from ..control.simulate import RunLog
+
+ERROR_THRESHOLD_M = 1e-3
+# Solver tolerance allowed before a tick counts as violating a joint or speed limit.
+LIMIT_TOLERANCE_RAD = 1e-6
+VELOCITY_TOLERANCE_RAD_S = 1e-6
+
+
+def arrival_ticks(log: RunLog) -> list[tuple[int, str]]:
+    """(tick, "PA"/"PB") of every arrival at an end point within the run."""
+    out = []
+    for t, label in log.trajectory.arrivals():
+        tick = int(round(t / log.dt))
+        if tick < log.ticks:
+            out.append((tick, label))
+    return out
+
+
+def tick_series(log: RunLog) -> tuple[np.ndarray, np.ndarray]:
+    """Per tick: the end-effector error |p_d - p| and the smallest arm-obstacle distance."""
+    return np.linalg.norm(log.error, axis=1), log.distances.reshape(log.ticks, -1).min(axis=1)
+
+
+TASK_FAILURE_KINDS = ("tracking_lost", "collision", "joint_limit", "joint_speed")
+"""The ways a run can fail its task, in the order :func:`failure_masks` reports them."""
+
+
+def failure_masks(log: RunLog) -> dict[str, np.ndarray]:
+    """Per tick, each way the task can fail: error over 1 mm, clearance below 0, a joint out
+    of its range, a joint over its speed limit (both beyond the solver tolerance)."""
+    error, clearance = tick_series(log)
+    return {
+        "tracking_lost": error > ERROR_THRESHOLD_M,
+        "collision": clearance < 0.0,
+        "joint_limit": log.limit_margin.min(axis=1) < -LIMIT_TOLERANCE_RAD,
+        "joint_speed": np.abs(log.qdot).max(axis=1) > log.velocity_limit + VELOCITY_TOLERANCE_RAD_S,
+    }
+
+
+def periods_completed(log: RunLog, masks: dict[str, np.ndarray] | None = None) -> int:
+    """Full PB -> PA -> PB cycles that end before the first tick at which the task fails."""
+    failed = np.flatnonzero(np.logical_or.reduce(list((masks or failure_masks(log)).values())))
+    first_failure = failed[0] * log.dt if failed.size else np.inf
+    ends = [t for t in log.trajectory.period_end_times() if t <= log.time[-1] + 1e-9]
+    return sum(1 for t in ends if t < first_failure)
+
+
+def per_period(log: RunLog) -> list[dict[str, float]]:
+    """For every full PB -> PA -> PB cycle k: its largest end-effector error and its smallest
+    clearance (ticks from the cycle's start to its end)."""
+    error, clearance = tick_series(log)
+    rows = []
+    for k, end in enumerate(log.trajectory.period_end_times(), start=1):
+        first, last = int(round((end - 2 * log.trajectory.leg_time) / log.dt)), int(round(end / log.dt))
+        if last >= log.ticks:
+            break
+        rows.append({"period": k, "ee_error_max_m": float(error[first : last + 1].max()),
+                     "min_clearance_m": float(clearance[first : last + 1].min())})
+    return rows
+
+
+def slope(values: list[float]) -> float:
+    """Least-squares slope of ``values`` against their index (0 for fewer than two)."""
+    if len(values) < 2:
+        return 0.0
+    return float(np.polyfit(np.arange(len(values)), values, 1)[0])
+
+
+def _first(mask: np.ndarray) -> int | None:
+    hits = np.flatnonzero(mask)
+    return int(hits[0]) if hits.size else None
+
+
+def task_failures(log: RunLog, masks: dict[str, np.ndarray] | None = None) -> list[dict[str, Any]]:
+    """Where the task was first not met, one entry per kind of :func:`failure_masks`."""
+    masks = masks or failure_masks(log)
+    error, clearance = tick_series(log)
+    out: list[dict[str, Any]] = []
+
+    def add(kind: str, detail: Callable[[int], str]) -> None:
+        tick = _first(masks[kind])
+        if tick is not None:
+            out.append({"tick": tick, "time": round(tick * log.dt, 6), "kind": kind, "message": detail(tick)})
+
+    def tracking(tick: int) -> str:
+        worst, p = int(np.argmax(error)), log.desired[tick]
+        return (f"end-effector error {error[tick] * 1e3:.2f} mm > 1 mm with the reference at "
+                f"({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}); largest {error[worst] * 1e3:.1f} mm at t = {worst * log.dt:.2f} s")
+
+    def collision(tick: int) -> str:
+        arm, obstacle = np.unravel_index(int(np.argmin(log.distances[tick])), log.distances.shape[1:])
+        return (f"{log.scene.geom_name(log.scene.arm_geom_ids[arm])} inside {list(log.scene.obstacle_ids)[obstacle]} "
+                f"by {-log.distances[tick, arm, obstacle] * 1e2:.2f} cm; deepest {-clearance.min() * 1e2:.2f} cm")
+
+    def joint_limit(tick: int) -> str:
+        joint = int(np.argmin(log.limit_margin[tick]))
+        return f"joint{joint + 1} beyond its range by {-log.limit_margin[tick, joint]:.4f} rad"
+
+    def joint_speed(tick: int) -> str:
+        speed = np.abs(log.qdot[tick])
+        joint = int(np.argmax(speed))
+        return f"joint{joint + 1} at {speed[joint]:.3f} rad/s > {log.velocity_limit:.3f} rad/s"
+
+    for kind, detail in (("tracking_lost", tracking), ("collision", collision),
+                         ("joint_limit", joint_limit), ("joint_speed", joint_speed)):
+        add(kind, detail)
+    return out
+
+
+def compute_metrics(log: RunLog) -> dict[str, Any]:
+    """The figures of one run, as plain JSON-ready values."""
+    error, _ = tick_series(log)
+    obstacles = list(log.scene.obstacle_ids)
+    by_obstacle = log.distances.min(axis=(0, 1))
+    arrivals = arrival_ticks(log)
+    periods = per_period(log)
+    masks = failure_masks(log)
+    failures = task_failures(log, masks)
+    return {
+        "ee_error_max_m": float(error.max()),
+        "ee_error_rms_m": float(np.sqrt(np.mean(error**2))),
+        "endpoint_errors_m": [float(error[tick]) for tick, _ in arrivals],
+        "min_clearance_m": float(log.distances.min()),
+        "min_clearance_by_obstacle_m": {name: float(d) for name, d in zip(obstacles, by_obstacle)},
+        "joint_limit_violations": int(masks["joint_limit"].sum()),
+        "joint_velocity_violations": int(masks["joint_speed"].sum()),
+        "min_joint_limit_margin_rad": float(log.limit_margin.min()),
+        "max_joint_speed_rad_s": float(np.abs(log.qdot).max()),
+        "tick_time_median_us": float(np.median(log.compute_us)),
+        "tick_time_p99_us": float(np.percentile(log.compute_us, 99)),
+        "solver_failures": sum(1 for e in log.events if e.kind == "solver_failure"),
+        "contacts": sum(1 for e in log.events if e.kind == "contact"),
+        "periods_completed": periods_completed(log, masks),
+        "ticks": log.ticks,
+        "ee_error_growth_m_per_period": slope([p["ee_error_max_m"] for p in periods]),
+        "clearance_change_m_per_period": slope([p["min_clearance_m"] for p in periods]),
+        "per_period": periods,
+        "task_met": not failures,
+        "events": sorted([e.as_dict() for e in log.events] + failures, key=lambda e: e["tick"]),
+    }

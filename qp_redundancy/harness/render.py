@@ -1,0 +1,251 @@
+"""Replays of recorded runs: an MP4 (or GIF) from MuJoCo's offscreen renderer, or the
+interactive viewer."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import mujoco
+import numpy as np
+
+from ..control.scene import Scene
+from ..errors import RenderError, ResultsError
+from .config.experiment import DATA
+from .results.files import atomic_path, read_timeseries
+
+FPS = 25
+TRACE_TICKS = 200  # ticks of end-effector trace drawn behind the arm
+TRACE_STRIDE = 4  # one trace segment per this many ticks
+
+
+@dataclass
+class Recording:
+    """One controller's recorded run, as needed for a replay."""
+
+    name: str
+    time: np.ndarray
+    q: np.ndarray
+    desired: np.ndarray
+    actual: np.ndarray
+    clearance: np.ndarray
+    obstacle_positions: dict[str, np.ndarray]
+
+
+def load_recordings(results: Path, controllers: Sequence[str] | None = None) -> tuple[Scene, list[Recording], dict]:
+    """The scene (obstacles as configured) and the recordings of a results folder."""
+    results = Path(results)
+    metrics_path = results / "metrics.json"
+    if not metrics_path.is_file():
+        raise ResultsError(f"{results}: no metrics.json; not a folder written by `qp-redundancy run`")
+    config = json.loads(metrics_path.read_text())["config"]
+    names = list(json.loads(metrics_path.read_text())["controllers"])
+    if controllers:
+        unknown = [c for c in controllers if c not in names]
+        if unknown:
+            raise ResultsError(f"{results}: no controller {', '.join(unknown)} (has: {', '.join(names)})")
+        names = list(controllers)
+    scene_path = Path(config["scene"])
+    if not scene_path.is_absolute():
+        for root in (results, Path.cwd(), DATA.parent.parent, DATA):
+            if (root / scene_path).is_file():
+                scene_path = root / scene_path
+                break
+    scene = Scene.load(scene_path)
+    scene.apply_obstacles({n: {"pos": o.get("pos"), "radius": o.get("radius")} for n, o in config.get("obstacles", {}).items()})
+    recordings = []
+    for name in names:
+        columns = read_timeseries(results / f"timeseries_{name}.csv")
+
+        def pick(keys: list[str]) -> np.ndarray:
+            return np.column_stack([columns[k] for k in keys])
+
+        distances = [k for k in columns if k.startswith("dist_")]
+        joints = [k for k in columns if k.startswith("q") and k[1:].isdigit()]
+        recordings.append(
+            Recording(
+                name,
+                columns["t"],
+                pick(joints),
+                pick(["pd_x", "pd_y", "pd_z"]),
+                pick(["p_x", "p_y", "p_z"]),
+                pick(distances).min(axis=1),
+                {o: pick([f"pos_{o}_{a}" for a in "xyz"]) for o in scene.obstacle_ids if f"pos_{o}_x" in columns},
+            )
+        )
+    return scene, recordings, config
+
+
+def _camera() -> mujoco.MjvCamera:
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+    # From above and behind the end effector: the gaps between links and cylinders show.
+    camera.lookat[:] = (0.35, 0.0, 0.2)
+    camera.distance, camera.azimuth, camera.elevation = 1.5, 180.0, -75.0
+    return camera
+
+
+def _add_segment(scene: mujoco.MjvScene, start, end, width: float, rgba) -> None:
+    if scene.ngeom >= scene.maxgeom:
+        return
+    geom = scene.geoms[scene.ngeom]
+    mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(), np.asarray(rgba, np.float32))
+    mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, width, np.asarray(start, float), np.asarray(end, float))
+    scene.ngeom += 1
+
+
+def _caption(frame: np.ndarray, lines: list[str]) -> np.ndarray:
+    from PIL import Image, ImageDraw, ImageFont
+
+    image = Image.fromarray(frame)
+    draw = ImageDraw.Draw(image)
+    font = ImageFont.load_default(size=max(12, frame.shape[0] // 30))
+    y = 6
+    for line in lines:
+        draw.text((8, y), line, fill=(255, 255, 255), font=font, stroke_width=2, stroke_fill=(0, 0, 0))
+        y += int(font.size * 1.25)
+    return np.asarray(image)
+
+
+class FrameRenderer:
+    """Frames of one recording: the arm, the obstacles where they were, the reference line,
+    the end effector's trace and a caption with time, tracking error and clearance."""
+
+    def __init__(self, scene: Scene, width: int, height: int, line: tuple[np.ndarray, np.ndarray]):
+        try:
+            self.renderer = mujoco.Renderer(scene.model, height, width)
+        except Exception as exc:  # no EGL / OSMesa / GLFW context
+            raise RenderError(f"no OpenGL backend for offscreen rendering ({type(exc).__name__}: {exc}); "
+                              "set MUJOCO_GL=egl or MUJOCO_GL=osmesa") from None
+        self.scene, self.data, self.line = scene, mujoco.MjData(scene.model), line
+        self.camera = _camera()
+        self.options = mujoco.MjvOption()
+        self.options.geomgroup[3] = 1  # the arm's collision geoms are what there is to see
+
+    def frame(self, recording: Recording, tick: int, trace_from: int) -> np.ndarray:
+        for name, positions in recording.obstacle_positions.items():
+            self.scene.move_obstacle(name, positions[tick])
+        self.data.qpos[:] = recording.q[tick]
+        mujoco.mj_forward(self.scene.model, self.data)
+        self.renderer.update_scene(self.data, self.camera, self.options)
+        view = self.renderer.scene
+        # Software OpenGL is the common case headless: shadows and reflections cost most.
+        view.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        view.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        _add_segment(view, self.line[0], self.line[1], 0.003, (1.0, 0.85, 0.1, 1.0))
+        trace = recording.actual[trace_from : tick + 1 : TRACE_STRIDE]
+        for a, b in zip(trace[:-1], trace[1:]):
+            _add_segment(view, a, b, 0.004, (0.1, 0.6, 1.0, 1.0))
+        image = self.renderer.render()
+        error = np.linalg.norm(recording.desired[tick] - recording.actual[tick]) * 1e3
+        return _caption(image, [recording.name, f"t = {recording.time[tick]:5.2f} s",
+                                f"error {error:6.3f} mm   clearance {recording.clearance[tick] * 100:5.2f} cm"])
+
+
+def _painter(
+    results: Path, controllers: Sequence[str] | None, width: int, height: int, split: bool = False
+) -> tuple[FrameRenderer, list[Recording]]:
+    """The renderer for a results folder (its scene and reference line) and its recordings;
+    with ``split`` the width is shared out between the recordings, side by side."""
+    scene, recordings, config = load_recordings(results, controllers)
+    line = (np.asarray(config["trajectory"]["pa"], float), np.asarray(config["trajectory"]["pb"], float))
+    if split:
+        width = max(160, width // len(recordings))
+    return FrameRenderer(scene, width, height, line), recordings
+
+
+def frame_ticks(recording: Recording, fps: int = FPS, max_seconds: float | None = None) -> list[int]:
+    """Ticks shown at ``fps`` frames per second of simulated time."""
+    dt = recording.time[1] - recording.time[0] if len(recording.time) > 1 else 1.0 / fps
+    step = max(1, int(round(1.0 / (fps * dt))))
+    ticks = list(range(0, len(recording.time), step))
+    if max_seconds is not None:
+        ticks = [t for t in ticks if recording.time[t] <= max_seconds + 1e-9]
+    return ticks
+
+
+def render_video(
+    results: Path, out: Path | None = None, controllers: Sequence[str] | None = None, gif: bool = False,
+    side_by_side: bool = False, width: int = 640, height: int = 480, max_seconds: float | None = None,
+) -> Path:
+    """Write the replay of ``results`` (every controller one after another, or side by side)
+    to ``out`` (default RESULTS/replay.mp4 or replay.gif); returns the path written."""
+    import imageio.v2 as imageio
+
+    painter, recordings = _painter(results, controllers, width, height, split=side_by_side)
+    out = Path(out) if out else Path(results) / ("replay.gif" if gif else "replay.mp4")
+    fps = 12 if gif else FPS
+    options = {"duration": 1000.0 / fps, "loop": 0} if gif else {"fps": fps, "codec": "libx264", "quality": 7,
+                                                                 "macro_block_size": 8}
+    with atomic_path(out) as temporary:
+        writer = imageio.get_writer(temporary, **options)
+        try:
+            _write_frames(writer, painter, recordings, fps, side_by_side, max_seconds)
+        finally:
+            writer.close()
+    return out
+
+
+def _write_frames(
+    writer: Any, painter: FrameRenderer, recordings: list[Recording], fps: int, side_by_side: bool,
+    max_seconds: float | None,
+) -> None:
+    """Append every frame of the replay to ``writer``."""
+    if side_by_side:
+        ticks = frame_ticks(recordings[0], fps, max_seconds)
+        for tick in ticks:
+            frames = [painter.frame(r, min(tick, len(r.time) - 1), max(0, tick - TRACE_TICKS)) for r in recordings]
+            writer.append_data(np.hstack(frames))
+    else:
+        for recording in recordings:
+            for tick in frame_ticks(recording, fps, max_seconds):
+                writer.append_data(painter.frame(recording, tick, max(0, tick - TRACE_TICKS)))
+
+
+def render_frame(
+    results: Path, out: Path, at: float, controllers: Sequence[str] | None = None, width: int = 480, height: int = 360,
+) -> Path:
+    """A PNG of the instant ``at`` (s), the controllers side by side."""
+    from PIL import Image
+
+    painter, recordings = _painter(results, controllers, width, height)
+    frames = []
+    for recording in recordings:
+        tick = int(np.clip(np.searchsorted(recording.time, at - 1e-9), 0, len(recording.time) - 1))
+        frames.append(painter.frame(recording, tick, max(0, tick - TRACE_TICKS)))
+    out = Path(out)
+    with atomic_path(out) as temporary:
+        Image.fromarray(np.hstack(frames)).save(temporary, format="PNG")
+    return out
+
+
+def has_display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def replay(results: Path, controller: str | None = None, speed: float = 1.0) -> None:
+    """Play a recorded run in MuJoCo's interactive viewer (needs a display)."""
+    if not has_display():
+        raise RenderError("no display here (DISPLAY and WAYLAND_DISPLAY are unset): the viewer needs a desktop "
+                          "session; `qp-redundancy render` writes a video instead")
+    import mujoco.viewer
+
+    scene, recordings, _ = load_recordings(results, [controller] if controller else None)
+    data = mujoco.MjData(scene.model)
+    with mujoco.viewer.launch_passive(scene.model, data) as viewer:
+        for recording in recordings:
+            dt = recording.time[1] - recording.time[0]
+            for tick in range(len(recording.time)):
+                if not viewer.is_running():
+                    return
+                start = time.perf_counter()
+                for name, positions in recording.obstacle_positions.items():
+                    scene.move_obstacle(name, positions[tick])
+                data.qpos[:] = recording.q[tick]
+                mujoco.mj_forward(scene.model, data)
+                viewer.sync()
+                time.sleep(max(0.0, dt / speed - (time.perf_counter() - start)))

@@ -1,0 +1,80 @@
+"""report.md: what a reader needs to trust and reproduce a results folder (tables, plots,
+configuration, package versions, machine)."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+
+import yaml
+
+from ...errors import ResultsError
+from .files import write_atomic
+from .tables import event_lines, per_period_table, summary_table
+
+PACKAGES = ("qp-redundancy", "mujoco", "mink", "osqp", "qpsolvers", "numpy", "scipy", "matplotlib", "pyyaml")
+PLOTS = ("ee_error.png", "clearance.png", "joints.png", "periods.png")
+
+
+def environment_lines() -> list[str]:
+    lines = [f"- Python {sys.version.split()[0]} ({platform.python_implementation()})",
+             f"- {platform.platform()}, {platform.machine()}, {os.cpu_count()} CPU(s)"]
+    for package in PACKAGES:
+        try:
+            lines.append(f"- {package} {metadata.version(package)}")
+        except metadata.PackageNotFoundError:
+            lines.append(f"- {package}: not installed")
+    return lines
+
+
+def _run_sections(folder: Path) -> list[str]:
+    document = json.loads((folder / "metrics.json").read_text())
+    results = document["controllers"]
+    title = document["config"].get("name", folder.name) + (" (partial)" if document.get("partial") else "")
+    parts = [f"# {title}", "", summary_table(results), ""]
+    events = event_lines(results, limit=10)
+    if events:
+        parts += ["## Where the task was not met", "", "```", *events, "```", ""]
+    table = per_period_table(results)
+    if table:
+        parts += ["## Per period", "", "Largest end-effector error and smallest clearance of each full PB -> PA -> PB cycle "
+                  "(all periods in `per_period.csv`).", "", table, ""]
+    parts += ["## Plots", ""] + [f"![{p}]({p})" for p in PLOTS if (folder / p).exists()] + [""]
+    parts += ["## Configuration", "", "```yaml", yaml.safe_dump(document["config"], sort_keys=False).strip(), "```", ""]
+    return parts
+
+
+def _sweep_sections(folder: Path) -> list[str]:
+    document = json.loads((folder / "sweep.json").read_text())
+    parts = [(folder / "sweep.md").read_text().strip(), ""]
+    plots = sorted(p.name for p in folder.glob("sweep_*.png"))
+    parts += ["## Plots", ""] + [f"![{p}]({p})" for p in plots] + [""]
+    parts += ["## Sweep definition", "", "```yaml", yaml.safe_dump(document["sweep"], sort_keys=False).strip(), "```", ""]
+    parts += ["## Base configuration", "", "```yaml", yaml.safe_dump(document["base"], sort_keys=False).strip(), "```", ""]
+    return parts
+
+
+def render_report(folder: Path) -> str:
+    """The text of ``folder``/report.md for a run folder (metrics.json) or a sweep folder."""
+    folder = Path(folder)
+    if (folder / "metrics.json").is_file():
+        parts = _run_sections(folder)
+    elif (folder / "sweep.json").is_file():
+        parts = _sweep_sections(folder)
+    else:
+        raise ResultsError(f"{folder}: no metrics.json or sweep.json: not a results folder")
+    stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    parts += ["## Environment", "", f"Report written {stamp}.", "", *environment_lines(), ""]
+    return "\n".join(parts)
+
+
+def write_report(folder: Path) -> Path:
+    """(Re)write report.md in a results folder, atomically."""
+    target = Path(folder) / "report.md"
+    write_atomic(target, render_report(folder))
+    return target

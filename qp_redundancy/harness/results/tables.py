@@ -1,0 +1,129 @@
+"""Tables and text of a run: the summary table, where the task was not met, arrivals,
+per-period rows."""
+
+from __future__ import annotations
+
+import csv
+import io
+from typing import Any
+
+from ...control.simulate import RunLog
+from ..metrics import TASK_FAILURE_KINDS, arrival_ticks
+
+SUMMARY_ROWS: list[tuple[str, str, float, str]] = [
+    # (metric, label, scale, format)
+    ("ee_error_max_m", "EE error max (mm)", 1e3, "{:.3f}"),
+    ("ee_error_rms_m", "EE error RMS (mm)", 1e3, "{:.3f}"),
+    ("endpoint_error_max_m", "EE error at PA/PB, max (mm)", 1e3, "{:.4f}"),
+    ("min_clearance_m", "min clearance (cm)", 1e2, "{:.2f}"),
+    ("clearance_red", "min clearance red (cm)", 1e2, "{:.2f}"),
+    ("clearance_green", "min clearance green (cm)", 1e2, "{:.2f}"),
+    ("joint_limit_violations", "joint-limit violations (ticks)", 1, "{:d}"),
+    ("joint_velocity_violations", "joint-speed violations (ticks)", 1, "{:d}"),
+    ("min_joint_limit_margin_rad", "min joint-limit margin (rad)", 1, "{:.3f}"),
+    ("max_joint_speed_rad_s", "max joint speed (rad/s)", 1, "{:.3f}"),
+    ("tick_time_median_us", "tick time median (us)", 1, "{:.0f}"),
+    ("tick_time_p99_us", "tick time p99 (us)", 1, "{:.0f}"),
+    ("solver_failures", "solver failures", 1, "{:d}"),
+    ("contacts", "arm-obstacle contacts (dynamic)", 1, "{:d}"),
+    ("periods_completed", "periods completed", 1, "{:d}"),
+    ("ee_error_growth_m_per_period", "EE error growth per period (um)", 1e6, "{:+.4f}"),
+    ("clearance_change_m_per_period", "clearance change per period (mm)", 1e3, "{:+.4f}"),
+    ("ticks", "ticks", 1, "{:d}"),
+]
+
+
+def _cell(metrics: dict[str, Any], key: str, scale: float, fmt: str) -> str:
+    if key == "endpoint_error_max_m":
+        value = max(metrics["endpoint_errors_m"], default=float("nan"))
+    elif key in ("clearance_red", "clearance_green"):
+        value = metrics["min_clearance_by_obstacle_m"].get(f"obstacle_{key[10:]}", float("nan"))
+    else:
+        value = metrics[key]
+    return fmt.format(value * scale if scale != 1 else value)
+
+
+def summary_table(results: dict[str, dict[str, Any]]) -> str:
+    """One markdown table, a column per controller."""
+    names = list(results)
+    lines = ["| metric | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for key, label, scale, fmt in SUMMARY_ROWS:
+        lines.append(f"| {label} | " + " | ".join(_cell(results[n], key, scale, fmt) for n in names) + " |")
+    return "\n".join(lines)
+
+
+def arrival_lines(name: str, log: RunLog) -> list[str]:
+    """The report-style line for every arrival at PA or PB."""
+    out = []
+    for tick, label in arrival_ticks(log):
+        x, y, z = log.actual[tick]
+        out.append(f"{name}: reached {label} at t = {log.time[tick]:.2f} s: x = {x:.6f}, y = {y:.6f}, z = {z:.6f}")
+    return out
+
+
+def event_lines(results: dict[str, dict[str, Any]], limit: int = 5) -> list[str]:
+    """Plain statements of where each controller did not meet the task, then its other events."""
+    out = []
+    for name, metrics in results.items():
+        failures = [e for e in metrics["events"] if e["kind"] in TASK_FAILURE_KINDS]
+        others = [e for e in metrics["events"] if e["kind"] not in TASK_FAILURE_KINDS]
+        if failures:
+            out.append(f"{name}: the task could not be met:")
+            out += [f"  from t = {e['time']:.2f} s (tick {e['tick']}), {e['kind']}: {e['message']}" for e in failures]
+        if others:
+            out.append(f"{name}: {len(others)} solver or numerical event(s), handled (first ones below):")
+            out += [f"  tick {e['tick']} (t = {e['time']:.2f} s) {e['kind']}: {e['message']}" for e in others[:limit]]
+    return out
+
+
+ARRIVALS_SHOWN = 12  # per controller, first and last half each, for long runs
+
+
+def summary_markdown(title: str, results: dict[str, dict[str, Any]], logs: dict[str, RunLog]) -> str:
+    parts = [f"# {title}", "", summary_table(results), ""]
+    events = event_lines(results)
+    if events:
+        parts += ["## Where the task was not met", "", "```", *events, "```", ""]
+    parts += ["## Arrivals at PA / PB", "", "```"]
+    for name, log in logs.items():
+        lines = arrival_lines(name, log)
+        if len(lines) > 2 * ARRIVALS_SHOWN:
+            half = ARRIVALS_SHOWN
+            lines = lines[:half] + [f"{name}: ... {len(lines) - 2 * half} more arrivals (timeseries_{name}.csv) ..."] + lines[-half:]
+        parts += lines
+    parts += ["```", ""]
+    return "\n".join(parts)
+
+
+def per_period_table(results: dict[str, dict[str, Any]], every: int | None = None) -> str:
+    """Markdown: a row per period (every ``every``-th, first and last kept, for long runs)."""
+    names = [n for n in results if results[n].get("per_period")]
+    if not names:
+        return ""
+    count = max(len(results[n]["per_period"]) for n in names)
+    every = every or (1 if count <= 20 else 10)
+    keep = sorted({0, count - 1, *range(every - 1, count, every)})
+    header = "| period | " + " | ".join(f"{n} err (mm) | {n} clr (cm)" for n in names) + " |"
+    lines = [header, "|---|" + "---|---|" * len(names)]
+    for index in keep:
+        cells = []
+        for n in names:
+            rows = results[n]["per_period"]
+            if index < len(rows):
+                cells += [f"{rows[index]['ee_error_max_m'] * 1e3:.4f}", f"{rows[index]['min_clearance_m'] * 1e2:.2f}"]
+            else:
+                cells += ["", ""]
+        lines.append(f"| {index + 1} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def per_period_csv(results: dict[str, dict[str, Any]]) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer)
+    writer.writerow(["controller", "period", "ee_error_max_m", "min_clearance_m"])
+    for name, metrics in results.items():
+        for row in metrics.get("per_period", []):
+            writer.writerow([name, row["period"], f"{row['ee_error_max_m']:.9g}", f"{row['min_clearance_m']:.9g}"])
+    return buffer.getvalue()
+
+

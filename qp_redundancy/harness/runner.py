@@ -1,0 +1,88 @@
+"""Run an experiment: every controller on the same scenario, then metrics and results."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from ..control.motion import Motion, build_motion
+from ..control.scene import Scene
+from ..control.simulate import RunLog, simulate
+from ..control.trajectory import LineTrajectory
+from .config import Experiment
+from .metrics import compute_metrics
+from .results import write_results
+
+log = logging.getLogger(__name__)
+LOGGED_EVENTS = 5  # per controller; metrics.json lists them all
+
+
+@dataclass
+class ExperimentResult:
+    experiment: Experiment
+    metrics: dict[str, dict[str, Any]] = field(default_factory=dict)
+    logs: dict[str, RunLog] = field(default_factory=dict)
+    interrupted: bool = False
+
+
+def build_scene(experiment: Experiment) -> Scene:
+    """A fresh scene with the experiment's obstacle overrides applied."""
+    scene = Scene.load(experiment.scene_path)
+    scene.apply_obstacles({n: {"pos": o.pos, "radius": o.radius} for n, o in experiment.obstacles.items()})
+    return scene
+
+
+def build_motions(experiment: Experiment, scene: Scene) -> dict[str, Motion]:
+    """The motion law of every obstacle that has one, from its (possibly overridden) position."""
+    return {
+        name: build_motion(o.motion, scene.obstacle_position(name))
+        for name, o in experiment.obstacles.items() if o.motion is not None
+    }
+
+
+def build_trajectory(experiment: Experiment) -> LineTrajectory:
+    t = experiment.trajectory
+    return LineTrajectory.for_periods(t.pa, t.pb, experiment.periods, t.leg_time, t.blend, t.start)
+
+
+def run_experiment(
+    experiment: Experiment, progress: Callable[[str], None] | None = None
+) -> ExperimentResult:
+    """Simulate every controller of ``experiment``; Ctrl-C stops early with what is done."""
+    result = ExperimentResult(experiment)
+    trajectory = build_trajectory(experiment)
+    try:
+        for name, spec in experiment.controllers.items():
+            if progress:
+                progress(f"running {name} ({spec.type}) ...")
+            controller = spec.build(experiment.dt)
+            scene = build_scene(experiment)
+            run = simulate(scene, controller, trajectory, experiment.dt, velocity_limit=experiment.velocity_limit,
+                           motions=build_motions(experiment, scene), plant=experiment.simulation)
+            for event in run.events[:LOGGED_EVENTS]:
+                log.warning("%s: tick %d (t = %.2f s) %s: %s", name, event.tick, event.time, event.kind, event.message)
+            if len(run.events) > LOGGED_EVENTS:
+                log.warning("%s: %d more events (all in metrics.json)", name, len(run.events) - LOGGED_EVENTS)
+            if run.ticks:
+                result.logs[name] = run
+                result.metrics[name] = compute_metrics(run)
+            if run.interrupted:
+                result.interrupted = True
+                break
+    except KeyboardInterrupt:  # between two controllers
+        result.interrupted = True
+    return result
+
+
+def save_result(result: ExperimentResult, out_dir: Path) -> str:
+    """Write the results folder (atomically) and return the summary text."""
+    return write_results(
+        out_dir, result.experiment.name, result.experiment.resolved(), result.metrics, result.logs,
+        partial=result.interrupted,
+    )
+
+
+def default_out_dir(experiment: Experiment) -> Path:
+    return Path("results") / experiment.name

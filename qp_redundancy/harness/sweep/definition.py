@@ -1,0 +1,142 @@
+"""Sweep files: a base experiment and points over dotted config keys, each validated up
+front and identified by a hash of its resolved configuration."""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..._version import __version__
+from ...errors import ConfigError
+from ..config import Experiment, apply_overrides, experiment_from_dict, read_yaml, set_path
+
+SWEEP_KEYS = {"name", "base", "set", "studies", "grid", "zip", "points"}
+STUDY_KEYS = {"grid", "zip", "points"}
+
+
+@dataclass
+class Point:
+    """One configuration of a sweep: the study it belongs to and its overrides."""
+
+    study: str
+    index: int
+    overrides: dict[str, Any]
+    experiment: Experiment
+    key: str  # hash of the resolved configuration
+
+
+@dataclass
+class Study:
+    name: str
+    axes: list[list[str]]  # each axis: one key, or the keys of a zipped group
+    points: list[dict[str, Any]]
+
+
+@dataclass
+class Sweep:
+    name: str
+    source: str
+    definition: dict[str, Any]
+    base_raw: dict[str, Any]
+    base_dir: Path
+    studies: list[Study]
+    points: list[Point] = field(default_factory=list)
+
+    @property
+    def swept_keys(self) -> list[str]:
+        keys: list[str] = []
+        for study in self.studies:
+            for point in study.points:
+                keys += [k for k in point if k not in keys]
+        return keys
+
+
+def config_hash(experiment: Experiment) -> str:
+    """Identity of a point: the resolved configuration and this package's version."""
+    text = json.dumps({"config": experiment.resolved(), "version": __version__}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _expand_study(name: str, body: Any, source: str) -> Study:
+    where = f"studies.{name}" if name else ""
+    if not isinstance(body, dict) or not body:
+        raise ConfigError(source, where or "grid", "expected a mapping with grid, zip or points")
+    for key in body:
+        if key not in STUDY_KEYS:
+            raise ConfigError(source, f"{where}.{key}".strip("."), f"unknown key; expected one of {', '.join(sorted(STUDY_KEYS))}")
+    axes: list[list[str]] = []
+    factors: list[list[dict[str, Any]]] = []
+    grid = body.get("grid") or {}
+    if not isinstance(grid, dict):
+        raise ConfigError(source, f"{where}.grid".strip("."), "expected a mapping of dotted keys to lists of values")
+    for key, values in grid.items():
+        if not isinstance(values, list) or not values:
+            raise ConfigError(source, f"{where}.grid.{key}".strip("."), "expected a non-empty list of values")
+        axes.append([key])
+        factors.append([{key: v} for v in values])
+    zipped = body.get("zip") or {}
+    if not isinstance(zipped, dict):
+        raise ConfigError(source, f"{where}.zip".strip("."), "expected a mapping of dotted keys to equal-length lists")
+    if zipped:
+        lengths = {key: len(v) if isinstance(v, list) else -1 for key, v in zipped.items()}
+        if min(lengths.values()) < 1 or len(set(lengths.values())) != 1:
+            raise ConfigError(source, f"{where}.zip".strip("."), f"expected non-empty lists of one length, got {lengths}")
+        axes.append(list(zipped))
+        count = next(iter(lengths.values()))
+        factors.append([{key: zipped[key][i] for key in zipped} for i in range(count)])
+    points = [dict(itertools.chain.from_iterable(d.items() for d in combo)) for combo in itertools.product(*factors)] if factors else []
+    explicit = body.get("points") or []
+    if not isinstance(explicit, list) or not all(isinstance(p, dict) and p for p in explicit):
+        raise ConfigError(source, f"{where}.points".strip("."), "expected a list of non-empty mappings of dotted keys to values")
+    points += [dict(p) for p in explicit]
+    if not points:
+        raise ConfigError(source, where or "grid", "the study has no points")
+    return Study(name or "sweep", axes, points)
+
+
+def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
+    """Read and validate a sweep file: every point is expanded and validated up front."""
+    path = Path(path)
+    source = str(path)
+    raw = read_yaml(path)
+    if not isinstance(raw, dict):
+        raise ConfigError(source, "", "expected a mapping with base and studies (or grid / zip / points)")
+    for key in raw:
+        if key not in SWEEP_KEYS:
+            raise ConfigError(source, str(key), f"unknown key; expected one of {', '.join(sorted(SWEEP_KEYS))}")
+    if "base" not in raw or not isinstance(raw["base"], str):
+        raise ConfigError(source, "base", "expected the path of a base experiment file")
+    base_path = (path.parent / raw["base"]) if not Path(raw["base"]).is_absolute() else Path(raw["base"])
+    base_raw = read_yaml(base_path)
+    if not isinstance(base_raw, dict):
+        raise ConfigError(str(base_path), "", "expected a mapping of experiment keys")
+    for key, value in (raw.get("set") or {}).items():
+        set_path(base_raw, str(key), value, source)
+    apply_overrides(base_raw, overrides or [], source)
+    if "studies" in raw:
+        if not isinstance(raw["studies"], dict) or not raw["studies"]:
+            raise ConfigError(source, "studies", "expected a non-empty mapping of study names to grid / zip / points")
+        studies = [_expand_study(str(n), body, source) for n, body in raw["studies"].items()]
+    else:
+        studies = [_expand_study("", {k: raw[k] for k in STUDY_KEYS if k in raw}, source)]
+    name = str(raw.get("name") or path.stem)
+    sweep = Sweep(name, source, raw, base_raw, base_path.parent, studies)
+    for study in studies:
+        for index, overrides_ in enumerate(study.points):
+            point_raw = copy.deepcopy(base_raw)
+            for key, value in overrides_.items():
+                set_path(point_raw, key, value, source)
+            label = f"{source} [{study.name} point {index + 1}: {_describe(overrides_)}]"
+            experiment = experiment_from_dict(point_raw, label, base_path.parent)
+            sweep.points.append(Point(study.name, index, overrides_, experiment, config_hash(experiment)))
+    return sweep
+
+
+def _describe(overrides: dict[str, Any]) -> str:
+    return ", ".join(f"{k}={v}" for k, v in overrides.items())
+

@@ -1,0 +1,152 @@
+"""A sweep's results: sweep.csv, sweep.md, sweep.json, plots and report.md."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+from ..results.files import write_atomic
+from ..results.plots import save_figure
+from ..results.report import write_report
+from .execute import SweepOutcome
+
+TABLE_METRICS = [
+    ("ee_error_max_m", "EE err max (mm)", 1e3, "{:.3f}"),
+    ("ee_error_rms_m", "EE err RMS (mm)", 1e3, "{:.3f}"),
+    ("min_clearance_m", "min clr (cm)", 1e2, "{:.2f}"),
+    ("joint_limit_violations", "limit viol.", 1, "{:d}"),
+    ("joint_velocity_violations", "speed viol.", 1, "{:d}"),
+    ("solver_failures", "solver fail.", 1, "{:d}"),
+    ("periods_completed", "periods", 1, "{:d}"),
+]
+
+
+def _flat_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
+    flat = {k: v for k, v in metrics.items() if isinstance(v, (int, float))}
+    flat["endpoint_error_max_m"] = max(metrics.get("endpoint_errors_m") or [float("nan")])
+    for name, value in metrics.get("min_clearance_by_obstacle_m", {}).items():
+        flat[f"min_clearance_{name}_m"] = value
+    flat["events"] = len(metrics.get("events", []))
+    return flat
+
+
+def sweep_rows(outcome: SweepOutcome) -> list[dict[str, Any]]:
+    """A row per point and controller: the swept values and every scalar metric."""
+    rows = []
+    keys = outcome.sweep.swept_keys
+    for point in outcome.sweep.points:
+        base = {"study": point.study, "point": point.index + 1, "hash": point.key}
+        base.update({k: json.dumps(point.overrides[k]) if k in point.overrides else "" for k in keys})
+        if point.key in outcome.errors or point.key not in outcome.metrics:
+            status = "failed" if point.key in outcome.errors else "not run"
+            rows.append({**base, "controller": "", "type": "", "status": status, "error": outcome.errors.get(point.key, "")})
+            continue
+        for name, metrics in outcome.metrics[point.key].items():
+            kind = point.experiment.controllers[name].type
+            rows.append({**base, "controller": name, "type": kind, "status": "ok", "error": "", **_flat_metrics(metrics)})
+    return rows
+
+
+def rows_csv(rows: list[dict[str, Any]]) -> str:
+    columns: list[str] = []
+    for row in rows:
+        columns += [c for c in row if c not in columns]
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=columns)
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: (f"{v:.9g}" if isinstance(v, float) else v) for k, v in row.items()})
+    return buffer.getvalue()
+
+
+def rows_markdown(outcome: SweepOutcome, rows: list[dict[str, Any]]) -> str:
+    sweep = outcome.sweep
+    title = f"# Sweep {sweep.name}" + (" (partial)" if outcome.interrupted else "")
+    parts = [title, "", f"{len(sweep.points)} points, {outcome.cached} reused from the cache, "
+             f"{len(outcome.errors)} failed.", ""]
+    for study in sweep.studies:
+        keys = [k for axis in study.axes for k in axis] or sorted({k for p in study.points for k in p})
+        header = ["point", *keys, "controller", *[label for _, label, _, _ in TABLE_METRICS]]
+        lines = [f"## {study.name}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        for row in (r for r in rows if r["study"] == study.name):
+            cells = [str(row["point"]), *[row.get(k, "") for k in keys], row["controller"] or row["status"]]
+            if row["status"] != "ok":
+                cells += [row["error"][:80] or row["status"]] + [""] * (len(TABLE_METRICS) - 1)
+            else:
+                cells += [fmt.format(row[m] * scale if scale != 1 else row[m]) for m, _, scale, fmt in TABLE_METRICS]
+            lines.append("| " + " | ".join(cells) + " |")
+        parts += lines + [""]
+    return "\n".join(parts)
+
+
+def plot_studies(outcome: SweepOutcome, rows: list[dict[str, Any]], out_dir: Path) -> list[Path]:
+    """sweep_<study>.png: metric against value per controller (one axis), or heat maps (two)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    paths = []
+    shown = [("ee_error_max_m", "EE error max (mm)", 1e3), ("min_clearance_m", "min clearance (cm)", 1e2),
+             ("periods_completed", "periods completed", 1)]
+    for study in outcome.sweep.studies:
+        ok = [r for r in rows if r["study"] == study.name and r["status"] == "ok"]
+        if not ok or len(study.axes) not in (1, 2):
+            continue
+        controllers = list(dict.fromkeys(r["controller"] for r in ok))
+        if len(study.axes) == 1:
+            axis = study.axes[0]
+            fig, axes = plt.subplots(len(shown), 1, figsize=(8, 2.6 * len(shown)), sharex=True)
+            labels = list(dict.fromkeys(",".join(r[k] for k in axis) for r in ok))
+            for name in controllers:
+                mine = {",".join(r[k] for k in axis): r for r in ok if r["controller"] == name}
+                for ax, (metric, label, scale) in zip(axes, shown):
+                    ax.plot(range(len(labels)), [mine[l][metric] * scale if l in mine else np.nan for l in labels],
+                            "o-", label=name)
+                    ax.set_ylabel(label)
+                    ax.grid(alpha=0.3)
+            axes[-1].set_xticks(range(len(labels)), labels)
+            axes[-1].set_xlabel(" , ".join(axis))
+            axes[0].legend(fontsize=8)
+        else:
+            (kx,), (ky,) = study.axes if all(len(a) == 1 for a in study.axes) else ([",".join(study.axes[0])], [",".join(study.axes[1])])
+            xs = list(dict.fromkeys(r.get(kx, "") for r in ok))
+            ys = list(dict.fromkeys(r.get(ky, "") for r in ok))
+            fig, axes = plt.subplots(len(controllers), 2, figsize=(11, 3.6 * len(controllers)), squeeze=False)
+            for i, name in enumerate(controllers):
+                for j, (metric, label, scale) in enumerate(shown[:2]):
+                    grid = np.full((len(ys), len(xs)), np.nan)
+                    for r in ok:
+                        if r["controller"] == name:
+                            grid[ys.index(r.get(ky, "")), xs.index(r.get(kx, ""))] = r[metric] * scale
+                    image = axes[i, j].imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+                    for (y, x), v in np.ndenumerate(grid):
+                        axes[i, j].text(x, y, f"{v:.2f}", ha="center", va="center", color="w", fontsize=7)
+                    axes[i, j].set_xticks(range(len(xs)), xs)
+                    axes[i, j].set_yticks(range(len(ys)), ys)
+                    axes[i, j].set_xlabel(kx, fontsize=8)
+                    axes[i, j].set_ylabel(ky, fontsize=8)
+                    axes[i, j].set_title(f"{name}: {label}", fontsize=9)
+                    fig.colorbar(image, ax=axes[i, j])
+        fig.suptitle(f"{outcome.sweep.name}: {study.name}")
+        paths.append(save_figure(fig, out_dir / f"sweep_{study.name}.png"))
+    return paths
+
+
+def write_sweep_results(outcome: SweepOutcome, out_dir: Path) -> str:
+    """sweep.csv, sweep.md, sweep.json, plots and report.md (each file written atomically)."""
+    rows = sweep_rows(outcome)
+    markdown = rows_markdown(outcome, rows)
+    write_atomic(out_dir / "sweep.csv", rows_csv(rows))
+    write_atomic(out_dir / "sweep.md", markdown)
+    document = {"sweep": outcome.sweep.definition, "base": outcome.sweep.base_raw, "partial": outcome.interrupted,
+                "rows": rows}
+    write_atomic(out_dir / "sweep.json", json.dumps(document, indent=2, default=str))
+    plot_studies(outcome, rows, out_dir)
+    write_report(out_dir)
+    return markdown
+
