@@ -26,8 +26,14 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True)
     run = commands.add_parser("run", help="run every controller of an experiment file")
     run.add_argument("config", type=Path, help="experiment YAML, or the name of a shipped experiment")
-    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
-                     help="override a config value (YAML syntax); repeatable")
+    run.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY.PATH=VALUE",
+        help="override a config value (YAML syntax); repeatable",
+    )
     run.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>/)")
     run.add_argument("--quiet", action="store_true", help="print only the summary")
     run.add_argument("--render", action="store_true", help="also write replay.mp4 into the results")
@@ -45,8 +51,14 @@ def _parser() -> argparse.ArgumentParser:
     replay.add_argument("--speed", type=float, default=1.0)
     sweep = commands.add_parser("sweep", help="run a parameter sweep over a base experiment")
     sweep.add_argument("config", type=Path, help="sweep YAML")
-    sweep.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
-                       help="override a value of the base experiment; repeatable")
+    sweep.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY.PATH=VALUE",
+        help="override a value of the base experiment; repeatable",
+    )
     sweep.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>/)")
     sweep.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
     sweep.add_argument("--force", action="store_true", help="recompute points already in the cache")

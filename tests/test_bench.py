@@ -18,8 +18,9 @@ def test_persistent_backend_equals_naive_mink_path_on_every_tick() -> None:
     """Same tasks, limits and solver settings: the warm-started persistent workspace and a
     fresh mink.solve_ik problem every tick give the same joint velocities to 1e-6 rad/s on
     every tick of the comparison experiment (the loop driven by the persistent one)."""
-    experiment = load_experiment(ROOT / "experiments" / "compare.yaml",
-                                 [f"controllers.weighted_qp.solver_settings={json.dumps(TIGHT)}"])
+    experiment = load_experiment(
+        ROOT / "experiments" / "compare.yaml", [f"controllers.weighted_qp.solver_settings={json.dumps(TIGHT)}"]
+    )
     params = experiment.controllers["weighted_qp"].params
     assert params.solver_settings == TIGHT
     controllers = {
@@ -39,11 +40,21 @@ def test_bench_command_prints_and_writes_every_figure(tmp_path, capsys) -> None:
     printed = capsys.readouterr().out
     assert "naive_mink_osqp" in printed and "targets" in printed
     figures = json.loads(out.read_text())
-    assert set(figures["controllers"]) == {"pinv_midpoint", "pinv_obstacle", "weighted_qp", "hierarchical_qp", "safety_first_qp"}
+    assert set(figures["controllers"]) == {
+        "pinv_midpoint",
+        "pinv_obstacle",
+        "weighted_qp",
+        "hierarchical_qp",
+        "safety_first_qp",
+    }
     for row in figures["controllers"].values():
         assert row["median_us"] > 0 and row["p99_us"] >= row["median_us"]
     assert set(figures["scaling_us"]) == {"2", "8", "32"}
     assert figures["naive_mink_osqp"]["median_us"] > 0 and figures["pseudoinverse"]["median_us"] > 0
     assert figures["compare_wall_s"] > 0
-    assert set(figures["targets"]) == {"weighted_vs_pseudoinverse", "naive_vs_weighted",
-                                       "hierarchical_vs_weighted", "scaling_32_vs_2"}
+    assert set(figures["targets"]) == {
+        "weighted_vs_pseudoinverse",
+        "naive_vs_weighted",
+        "hierarchical_vs_weighted",
+        "scaling_32_vs_2",
+    }

@@ -50,15 +50,36 @@ CASES = [
     ("bad criterion", with_("controllers.pinv.criterion", "middle"), "controllers.pinv.criterion", "'midpoint'"),
     ("unknown controller type", with_("controllers.qp.type", "magic"), "controllers.qp.type", "pseudoinverse"),
     ("misspelt controller key", with_("controllers.qp.dampin", 0.1), "controllers.qp.dampin", "did you mean 'damping'"),
-    ("levels naming a missing task", with_("controllers.qp.levels", [["ee"], ["avoid_blue"]]),
-     "controllers.qp.levels[1][0]", "no task named 'avoid_blue'"),
-    ("task in two levels", with_("controllers.qp.levels", [["ee"], ["ee"]]), "controllers.qp.levels[1][0]", "two levels"),
-    ("obstacle not in the scene", with_("obstacles", {"obstacle_blue": {"pos": [0, 0, 0]}}),
-     "obstacles.obstacle_blue", "no obstacle of that name"),
-    ("task on a missing obstacle", with_("controllers.qp.tasks", {"avoid_red": {"obstacle": "obstacle_blu"}}),
-     "controllers.qp.tasks.avoid_red.obstacle", "needs obstacle 'obstacle_blu'"),
-    ("gain too high for dt", with_("controllers.qp.tasks", {"avoid_red": {"gain": 500}}),
-     "controllers.qp.tasks.avoid_red.gain", "gain * dt <= 1"),
+    (
+        "levels naming a missing task",
+        with_("controllers.qp.levels", [["ee"], ["avoid_blue"]]),
+        "controllers.qp.levels[1][0]",
+        "no task named 'avoid_blue'",
+    ),
+    (
+        "task in two levels",
+        with_("controllers.qp.levels", [["ee"], ["ee"]]),
+        "controllers.qp.levels[1][0]",
+        "two levels",
+    ),
+    (
+        "obstacle not in the scene",
+        with_("obstacles", {"obstacle_blue": {"pos": [0, 0, 0]}}),
+        "obstacles.obstacle_blue",
+        "no obstacle of that name",
+    ),
+    (
+        "task on a missing obstacle",
+        with_("controllers.qp.tasks", {"avoid_red": {"obstacle": "obstacle_blu"}}),
+        "controllers.qp.tasks.avoid_red.obstacle",
+        "needs obstacle 'obstacle_blu'",
+    ),
+    (
+        "gain too high for dt",
+        with_("controllers.qp.tasks", {"avoid_red": {"gain": 500}}),
+        "controllers.qp.tasks.avoid_red.gain",
+        "gain * dt <= 1",
+    ),
     ("missing scene file", with_("scene", "scenes/nothing.xml"), "scene", "not found"),
     ("empty controllers", with_("controllers", {}), "controllers", "non-empty"),
     ("unknown solver", with_("controllers.qp.solver", "nosuchsolver"), "controllers.qp.solver", "installed QP solver"),
@@ -127,8 +148,9 @@ def test_python_api_validates_keyword_arguments() -> None:
 
 def test_console_script_prints_no_traceback(tmp_path) -> None:
     path = write(tmp_path, with_("dt", "fast"))
-    done = subprocess.run([sys.executable, "-m", "qp_redundancy.cli", "run", str(path)],
-                          capture_output=True, text=True, cwd=tmp_path)
+    done = subprocess.run(
+        [sys.executable, "-m", "qp_redundancy.cli", "run", str(path)], capture_output=True, text=True, cwd=tmp_path
+    )
     assert done.returncode == 2
     assert "Traceback" not in done.stderr and done.stderr.count("\n") == 1
 

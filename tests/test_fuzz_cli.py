@@ -23,29 +23,61 @@ BASE = {
     "obstacles": {"obstacle_red": {"pos": [0.3, 0.2, 0.4], "radius": 0.05}},
     "controllers": {
         "pinv": {"type": "pseudoinverse", "k1": 150, "criterion": "midpoint"},
-        "qp": {"type": "hierarchical_qp", "damping": 1e-4, "tasks": {"ee": {"gain": 50}},
-               "levels": [["ee"], ["avoid_red", "avoid_green"], ["posture"]]},
+        "qp": {
+            "type": "hierarchical_qp",
+            "damping": 1e-4,
+            "tasks": {"ee": {"gain": 50}},
+            "levels": [["ee"], ["avoid_red", "avoid_green"], ["posture"]],
+        },
     },
 }
 PATHS = [
-    ("name",), ("scene",), ("dt",), ("periods",), ("velocity_limit",), ("trajectory",), ("trajectory", "pa"),
-    ("trajectory", "leg_time"), ("trajectory", "blend"), ("trajectory", "start"), ("obstacles",),
-    ("obstacles", "obstacle_red"), ("obstacles", "obstacle_red", "pos"), ("obstacles", "obstacle_red", "radius"),
-    ("obstacles", "obstacle_blue"), ("controllers",), ("controllers", "pinv"), ("controllers", "pinv", "type"),
-    ("controllers", "pinv", "k1"), ("controllers", "pinv", "criterion"), ("controllers", "qp", "levels"),
-    ("controllers", "qp", "tasks"), ("controllers", "qp", "tasks", "ee"), ("controllers", "qp", "tasks", "ee", "cost"),
-    ("controllers", "qp", "collision_limit"), ("controllers", "qp", "solver"), ("controllers", "qp", "damping"),
-    ("controllers", "qp", "tasks", "avoid_red", "obstacle"), ("controllers", "qp", "tasks", "new", "type"),
-    ("controllers", "qp", "solver_settings"), ("unknown_key",),
+    ("name",),
+    ("scene",),
+    ("dt",),
+    ("periods",),
+    ("velocity_limit",),
+    ("trajectory",),
+    ("trajectory", "pa"),
+    ("trajectory", "leg_time"),
+    ("trajectory", "blend"),
+    ("trajectory", "start"),
+    ("obstacles",),
+    ("obstacles", "obstacle_red"),
+    ("obstacles", "obstacle_red", "pos"),
+    ("obstacles", "obstacle_red", "radius"),
+    ("obstacles", "obstacle_blue"),
+    ("controllers",),
+    ("controllers", "pinv"),
+    ("controllers", "pinv", "type"),
+    ("controllers", "pinv", "k1"),
+    ("controllers", "pinv", "criterion"),
+    ("controllers", "qp", "levels"),
+    ("controllers", "qp", "tasks"),
+    ("controllers", "qp", "tasks", "ee"),
+    ("controllers", "qp", "tasks", "ee", "cost"),
+    ("controllers", "qp", "collision_limit"),
+    ("controllers", "qp", "solver"),
+    ("controllers", "qp", "damping"),
+    ("controllers", "qp", "tasks", "avoid_red", "obstacle"),
+    ("controllers", "qp", "tasks", "new", "type"),
+    ("controllers", "qp", "solver_settings"),
+    ("unknown_key",),
 ]
 scalars = st.one_of(
-    st.none(), st.booleans(), st.sampled_from([-1, 0, 1, 2, 3]),
+    st.none(),
+    st.booleans(),
+    st.sampled_from([-1, 0, 1, 2, 3]),
     st.sampled_from([-0.5, 0.0, 1e-3, 0.01, 0.1, 0.3, 0.5, 1.0, float("nan"), float("inf")]),
     st.sampled_from(["", "midpoint", "obstacle", "osqp", "weighted_qp", "ee", "obstacle_red", "x" * 5]),
 )
-values = st.recursive(scalars, lambda inner: st.one_of(st.lists(inner, max_size=4),
-                                                       st.dictionaries(st.sampled_from(["type", "pos", "a", "ee"]), inner, max_size=3)),
-                      max_leaves=6)
+values = st.recursive(
+    scalars,
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=4), st.dictionaries(st.sampled_from(["type", "pos", "a", "ee"]), inner, max_size=3)
+    ),
+    max_leaves=6,
+)
 mutation = st.tuples(st.sampled_from(["set", "delete"]), st.sampled_from(PATHS), values)
 
 

@@ -21,7 +21,10 @@ def test_joint_box_is_minks_position_and_velocity_limits(scene: Scene) -> None:
         q = rng.uniform(scene.joint_lower + 1e-3, scene.joint_upper - 1e-3)
         kin.update(q)
         lb, ub = box.bounds(kin.configuration, DT)
-        rows = [position.compute_qp_inequalities(kin.configuration, DT), velocity.compute_qp_inequalities(kin.configuration, DT)]
+        rows = [
+            position.compute_qp_inequalities(kin.configuration, DT),
+            velocity.compute_qp_inequalities(kin.configuration, DT),
+        ]
         G, h = np.vstack([r.G for r in rows]), np.concatenate([r.h for r in rows])
         # The box is the intersection: its corners meet every mink row, and each bound is tight.
         for corner in (lb, ub):
@@ -39,8 +42,13 @@ def test_obstacle_limit_is_minks_collision_limit_in_displacement_units(scene: Sc
     kin.update(q)
     ours = ObstacleDistanceLimit(kin, "obstacle_red", 0.005, 0.1, 0.85).compute_qp_inequalities(kin.configuration, DT)
     arm = [scene.geom_name(g) for g in scene.arm_geom_ids]
-    theirs_limit = mink.CollisionAvoidanceLimit(scene.model, [(arm, ["obstacle_red"])], gain=0.85,
-                                                minimum_distance_from_collisions=0.005, collision_detection_distance=0.1)
+    theirs_limit = mink.CollisionAvoidanceLimit(
+        scene.model,
+        [(arm, ["obstacle_red"])],
+        gain=0.85,
+        minimum_distance_from_collisions=0.005,
+        collision_detection_distance=0.1,
+    )
     theirs = theirs_limit.compute_qp_inequalities(kin.configuration, DT)
     active_ours = np.isfinite(ours.h)
     active_theirs = np.isfinite(theirs.h)

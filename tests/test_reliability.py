@@ -165,8 +165,15 @@ def _after(seconds: float):
 
 def _interrupt(args: list[str], cwd, wait_for) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    process = subprocess.Popen([sys.executable, "-m", "qp_redundancy.cli", *args], cwd=cwd, env=env,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "qp_redundancy.cli", *args],
+        cwd=cwd,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     deadline = time.time() + 60
     while time.time() < deadline and not wait_for():
         time.sleep(0.05)
@@ -177,8 +184,12 @@ def _interrupt(args: list[str], cwd, wait_for) -> subprocess.CompletedProcess:
 
 
 def test_ctrl_c_during_run_writes_partial_results(tmp_path) -> None:
-    config = {"name": "long", "scene": SCENE, "periods": 400,
-              "controllers": {"pinv": {"type": "pseudoinverse"}, "qp": {"type": "weighted_qp"}}}
+    config = {
+        "name": "long",
+        "scene": SCENE,
+        "periods": 400,
+        "controllers": {"pinv": {"type": "pseudoinverse"}, "qp": {"type": "weighted_qp"}},
+    }
     path = tmp_path / "exp.yaml"
     path.write_text(yaml.safe_dump(config))
     out = tmp_path / "out"
@@ -196,19 +207,34 @@ def test_ctrl_c_during_sweep_keeps_finished_points_and_resumes(tmp_path) -> None
     base = {"name": "b", "scene": SCENE, "periods": 3, "controllers": {"qp": {"type": "hierarchical_qp"}}}
     (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
     path = tmp_path / "sweep.yaml"
-    path.write_text(yaml.safe_dump({"name": "s", "base": "base.yaml",
-                                    "grid": {"controllers.qp.tasks.avoid_red.cost": [0.05, 0.1, 0.15, 0.2, 0.25, 0.3]}}))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "name": "s",
+                "base": "base.yaml",
+                "grid": {"controllers.qp.tasks.avoid_red.cost": [0.05, 0.1, 0.15, 0.2, 0.25, 0.3]},
+            }
+        )
+    )
     out = tmp_path / "out"
     points = out / "points"
-    done = _interrupt(["sweep", str(path), "--out", str(out), "--workers", "1"], tmp_path,
-                      lambda: points.is_dir() and len(list(points.glob("*.json"))) >= 1)
+    done = _interrupt(
+        ["sweep", str(path), "--out", str(out), "--workers", "1"],
+        tmp_path,
+        lambda: points.is_dir() and len(list(points.glob("*.json"))) >= 1,
+    )
     assert done.returncode == 130, done.stderr
     assert "Traceback" not in done.stderr
     finished = len(list(points.glob("*.json")))
     assert 1 <= finished < 6
     assert json.loads((out / "sweep.json").read_text())["partial"] is True
-    again = subprocess.run([sys.executable, "-m", "qp_redundancy.cli", "sweep", str(path), "--out", str(out)],
-                           cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    again = subprocess.run(
+        [sys.executable, "-m", "qp_redundancy.cli", "sweep", str(path), "--out", str(out)],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert again.returncode == 0, again.stderr
     assert f"{finished} reused from the cache" in again.stdout
     assert len(list(points.glob("*.json"))) == 6

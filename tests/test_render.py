@@ -14,7 +14,9 @@ from tests.helpers import ROOT
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
     out = tmp_path_factory.mktemp("render") / "run"
-    code = main(["run", str(ROOT / "experiments" / "seed_pinv.yaml"), "--set", "periods=1", "--out", str(out), "--quiet"])
+    code = main(
+        ["run", str(ROOT / "experiments" / "seed_pinv.yaml"), "--set", "periods=1", "--out", str(out), "--quiet"]
+    )
     assert code == 0
     scene, recordings, _ = load_recordings(out)
     try:

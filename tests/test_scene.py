@@ -88,8 +88,15 @@ def test_initial_configuration_matches_spec_figures(scene: Scene) -> None:
 
 def test_joint_ranges_are_the_manufacturers(scene: Scene) -> None:
     big = 6.28319
-    expected = [(-big, big), (-2.059, 2.0944), (-big, big), (-0.19198, 3.927),
-                (-big, big), (-1.69297, 3.14159), (-big, big)]
+    expected = [
+        (-big, big),
+        (-2.059, 2.0944),
+        (-big, big),
+        (-0.19198, 3.927),
+        (-big, big),
+        (-1.69297, 3.14159),
+        (-big, big),
+    ]
     np.testing.assert_allclose(scene.model.jnt_range, expected)
     assert [scene.model.joint(i).name for i in range(7)] == [f"joint{i}" for i in range(1, 8)]
     assert scene.model.nu == 14  # a position and a velocity servo per joint

@@ -30,24 +30,35 @@ def write_sweep(tmp_path, body: dict):
 
 
 def test_grid_is_the_cartesian_product_and_zip_varies_together(tmp_path) -> None:
-    path = write_sweep(tmp_path, {"grid": {"controllers.*.k1": [50, 150], "controllers.a.kc": [2, 5, 10]},
-                                  "zip": {"controllers.*.k2": [5, 10], "controllers.*.k3": [10, 15]}})
+    path = write_sweep(
+        tmp_path,
+        {
+            "grid": {"controllers.*.k1": [50, 150], "controllers.a.kc": [2, 5, 10]},
+            "zip": {"controllers.*.k2": [5, 10], "controllers.*.k3": [10, 15]},
+        },
+    )
     sweep = load_sweep(path)
     (study,) = sweep.studies
     assert study.axes == [["controllers.*.k1"], ["controllers.a.kc"], ["controllers.*.k2", "controllers.*.k3"]]
     assert len(sweep.points) == 2 * 3 * 2
     pairs = {(p.overrides["controllers.*.k2"], p.overrides["controllers.*.k3"]) for p in sweep.points}
     assert pairs == {(5, 10), (10, 15)}  # zipped, never crossed
-    point = next(p for p in sweep.points if p.overrides == {"controllers.*.k1": 50, "controllers.a.kc": 5,
-                                                          "controllers.*.k2": 10, "controllers.*.k3": 15})
+    point = next(
+        p
+        for p in sweep.points
+        if p.overrides
+        == {"controllers.*.k1": 50, "controllers.a.kc": 5, "controllers.*.k2": 10, "controllers.*.k3": 15}
+    )
     a, b = point.experiment.controllers["a"].params, point.experiment.controllers["b"].params
     assert (a.k1, a.kc, a.k2, a.k3) == (50, 5, 10, 15)
     assert (b.k1, b.kc, b.k2, b.k3) == (50, 10, 10, 15)  # the wildcard reached b, the plain key did not
 
 
 def test_studies_are_unions_and_equal_configs_share_a_hash(tmp_path) -> None:
-    path = write_sweep(tmp_path, {"studies": {"k1": {"grid": {"controllers.*.k1": [100, 150]}},
-                                              "kc": {"grid": {"controllers.*.kc": [5, 10]}}}})
+    path = write_sweep(
+        tmp_path,
+        {"studies": {"k1": {"grid": {"controllers.*.k1": [100, 150]}}, "kc": {"grid": {"controllers.*.kc": [5, 10]}}}},
+    )
     sweep = load_sweep(path)
     assert [s.name for s in sweep.studies] == ["k1", "kc"] and len(sweep.points) == 4
     # k1 = 150 and kc = 10 are both the defaults: the same configuration, one hash.
@@ -108,10 +119,15 @@ def test_a_failing_point_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch
 
 
 def test_sweep_command_writes_tables_plots_and_report(tmp_path, capsys) -> None:
-    path = write_sweep(tmp_path, {"studies": {
-        "k1": {"grid": {"controllers.*.k1": [100, 150]}},
-        "pair": {"grid": {"controllers.*.k2": [5, 10], "controllers.*.k3": [10, 15]}},
-    }})
+    path = write_sweep(
+        tmp_path,
+        {
+            "studies": {
+                "k1": {"grid": {"controllers.*.k1": [100, 150]}},
+                "pair": {"grid": {"controllers.*.k2": [5, 10], "controllers.*.k3": [10, 15]}},
+            }
+        },
+    )
     out = tmp_path / "out"
     assert main(["sweep", str(path), "--out", str(out), "--workers", "2"]) == 0
     printed = capsys.readouterr().out

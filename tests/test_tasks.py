@@ -43,12 +43,18 @@ def test_y_criterion_error_and_jacobian(scene: Scene, criterion: str) -> None:
 
 
 def test_y_criterion_in_the_qp_keeps_the_elbow_frames_near_the_mid_plane() -> None:
-    tasks = {"mid": {"type": "y_criterion", "criterion": "midpoint", "cost": 1.0, "gain": 10.0},
-             "avoid_red": None, "avoid_green": None}
-    with_criterion = run_controller(HierarchicalQpController(DT, tasks=tasks, levels=[["ee"], ["mid"], ["posture"]]),
-                                    trajectory=report_trajectory(1))
-    without = run_controller(HierarchicalQpController(DT, tasks=tasks, levels=[["ee"], ["posture"]]),
-                             trajectory=report_trajectory(1))
+    tasks = {
+        "mid": {"type": "y_criterion", "criterion": "midpoint", "cost": 1.0, "gain": 10.0},
+        "avoid_red": None,
+        "avoid_green": None,
+    }
+    with_criterion = run_controller(
+        HierarchicalQpController(DT, tasks=tasks, levels=[["ee"], ["mid"], ["posture"]]),
+        trajectory=report_trajectory(1),
+    )
+    without = run_controller(
+        HierarchicalQpController(DT, tasks=tasks, levels=[["ee"], ["posture"]]), trajectory=report_trajectory(1)
+    )
 
     def largest_offset(log) -> float:
         import mujoco

@@ -40,8 +40,10 @@ def test_c2_continuity_at_every_boundary(blend: float) -> None:
         right_p = after.position - EPS * after.velocity + 0.5 * EPS**2 * after.acceleration
         np.testing.assert_allclose(left_p, right_p, atol=1e-9, rtol=0)
         np.testing.assert_allclose(
-            before.velocity + EPS * before.acceleration, after.velocity - EPS * after.acceleration,
-            atol=1e-9, rtol=0,
+            before.velocity + EPS * before.acceleration,
+            after.velocity - EPS * after.acceleration,
+            atol=1e-9,
+            rtol=0,
         )
         np.testing.assert_allclose(before.acceleration, after.acceleration, atol=1e-9, rtol=0)
 

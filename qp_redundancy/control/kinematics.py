@@ -32,7 +32,11 @@ class ObstacleDistances:
 
 
 def geom_distance(
-    model: mujoco.MjModel, data: mujoco.MjData, geom1: int, geom2: int, cutoff: float,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    geom1: int,
+    geom2: int,
+    cutoff: float,
     fromto: np.ndarray,
 ) -> float:
     """MuJoCo's signed geom distance (negative: penetration depth); +inf beyond ``cutoff``."""

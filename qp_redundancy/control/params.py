@@ -197,7 +197,9 @@ def parse_dataclass(cls: type[T], data: Any, source: str, key: str = "", base: T
 def plain(value: Any) -> Any:
     """A dataclass tree as plain dicts and lists (JSON- and YAML-ready)."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        out = {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value) if not f.metadata.get("internal")}
+        out = {
+            f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value) if not f.metadata.get("internal")
+        }
         type_name = getattr(value, "type_name", None)
         return {"type": type_name, **out} if isinstance(type_name, str) else out
     if isinstance(value, dict):

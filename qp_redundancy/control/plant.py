@@ -114,11 +114,16 @@ class DynamicPlant(Plant):
         unstable = data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
         if unstable > self._unstable:
             # MuJoCo has reset the state: the physics diverged (far too stiff or fast a command).
-            self.events.append(Event(tick, tick * self.dt, "simulation_unstable", "physics diverged; MuJoCo reset the state"))
+            self.events.append(
+                Event(tick, tick * self.dt, "simulation_unstable", "physics diverged; MuJoCo reset the state")
+            )
             self._unstable = unstable
         for arm, obstacle in sorted(touching - self._touching):
-            self.events.append(Event(tick, tick * self.dt, "contact",
-                                     f"{self.scene.geom_name(arm)} touches {self._obstacles[obstacle]}"))
+            self.events.append(
+                Event(
+                    tick, tick * self.dt, "contact", f"{self.scene.geom_name(arm)} touches {self._obstacles[obstacle]}"
+                )
+            )
         self._touching = touching
 
 

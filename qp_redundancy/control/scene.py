@@ -78,14 +78,23 @@ class Scene:
         obstacles = {n: i for i, n in enumerate(names) if n.startswith(OBSTACLE_GEOM_PREFIX)}
         if arm.size == 0:
             raise SceneError(f"scene {path} has no arm collision geoms (names '{ARM_GEOM_PREFIX}*')")
-        primitive = {int(t) for t in (mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_CAPSULE,
-                                      mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_BOX,
-                                      mujoco.mjtGeom.mjGEOM_ELLIPSOID)}
+        primitive = {
+            int(t)
+            for t in (
+                mujoco.mjtGeom.mjGEOM_SPHERE,
+                mujoco.mjtGeom.mjGEOM_CAPSULE,
+                mujoco.mjtGeom.mjGEOM_CYLINDER,
+                mujoco.mjtGeom.mjGEOM_BOX,
+                mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+            )
+        }
         for name, gid in obstacles.items():
             if model.geom_bodyid[gid] != 0:
                 raise SceneError(f"scene {path}: obstacle geom '{name}' must belong to the worldbody")
             if int(model.geom_type[gid]) not in primitive:
-                raise SceneError(f"scene {path}: obstacle geom '{name}' must be a sphere, capsule, cylinder, box or ellipsoid")
+                raise SceneError(
+                    f"scene {path}: obstacle geom '{name}' must be a sphere, capsule, cylinder, box or ellipsoid"
+                )
         ee = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, EE_SITE)
         if ee < 0:
             raise SceneError(f"scene {path} has no site named '{EE_SITE}'")
@@ -111,9 +120,7 @@ class Scene:
     def obstacle_position(self, name: str) -> np.ndarray:
         return self.model.geom_pos[self.obstacle_ids[name]].copy()
 
-    def move_obstacle(
-        self, name: str, pos: Sequence[float] | None = None, radius: float | None = None
-    ) -> None:
+    def move_obstacle(self, name: str, pos: Sequence[float] | None = None, radius: float | None = None) -> None:
         """Place obstacle ``name`` at ``pos`` (world frame) and/or give it a new ``radius``.
 
         The geom's bounding sphere and box are updated too, so broad-phase culling stays exact.

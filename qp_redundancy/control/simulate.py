@@ -42,8 +42,17 @@ class RunLog:
 
     def truncate(self, ticks: int) -> None:
         """Keep only the first ``ticks`` records."""
-        for name in ("time", "q", "qdot", "desired", "actual", "distances", "limit_margin", "compute_us",
-                     "obstacle_positions"):
+        for name in (
+            "time",
+            "q",
+            "qdot",
+            "desired",
+            "actual",
+            "distances",
+            "limit_margin",
+            "compute_us",
+            "obstacle_positions",
+        ):
             setattr(self, name, getattr(self, name)[:ticks])
 
     @property
@@ -90,12 +99,18 @@ def simulate(
     ticks = int(round(trajectory.duration / dt)) + 1
     nv, n_arm, n_obs = scene.nv, len(scene.arm_geom_ids), len(scene.obstacle_ids)
     log = RunLog(
-        scene, trajectory, dt,
+        scene,
+        trajectory,
+        dt,
         time=np.arange(ticks) * dt,
-        q=np.empty((ticks, nv)), qdot=np.empty((ticks, nv)),
-        desired=np.empty((ticks, 3)), actual=np.empty((ticks, 3)),
-        distances=np.empty((ticks, n_arm, n_obs)), limit_margin=np.empty((ticks, nv)),
-        compute_us=np.empty(ticks), velocity_limit=velocity_limit,
+        q=np.empty((ticks, nv)),
+        qdot=np.empty((ticks, nv)),
+        desired=np.empty((ticks, 3)),
+        actual=np.empty((ticks, 3)),
+        distances=np.empty((ticks, n_arm, n_obs)),
+        limit_margin=np.empty((ticks, nv)),
+        compute_us=np.empty(ticks),
+        velocity_limit=velocity_limit,
         obstacle_positions=np.empty((ticks, n_obs, 3)),
     )
     data = mujoco.MjData(scene.model)  # the loop's own measurement, apart from the controller's

@@ -34,6 +34,8 @@ NAIVE_SETTINGS = {k: v for k, v in DEFAULT_SETTINGS.items() if k != "warm_starti
 def naive_settings(params: WeightedQpParams) -> dict[str, object]:
     """The OSQP settings of the persistent backend, for a cold solve."""
     return {**NAIVE_SETTINGS, **{k: v for k, v in params.solver_settings.items() if k != "warm_starting"}}
+
+
 SCALING_COUNTS = (2, 8, 32)
 TARGETS = {
     "weighted_vs_pseudoinverse": ("weighted QP tick <= 3 x the original law's", 3.0, "<="),
@@ -56,8 +58,13 @@ class NaiveMinkWeightedQp(WeightedQpController):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # qpsolvers warns about dense inputs
                 return mink.solve_ik(
-                    stack.configuration, self.tasks, self.dt, solver="osqp",
-                    damping=self.params.damping, limits=limits, **naive_settings(self.params),
+                    stack.configuration,
+                    self.tasks,
+                    self.dt,
+                    solver="osqp",
+                    damping=self.params.damping,
+                    limits=limits,
+                    **naive_settings(self.params),
                 )
         except mink.NoSolutionFound as exc:
             self._report(state, "solver_failure", f"naive mink path: {exc}; zero velocity")
@@ -87,7 +94,9 @@ def _driver_name(experiment: Experiment) -> str:
     for name, spec in experiment.controllers.items():
         if spec.type == "weighted_qp":
             return name
-    raise ConfigError(experiment.source, "controllers", "the benchmark needs a weighted_qp controller to drive the loop")
+    raise ConfigError(
+        experiment.source, "controllers", "the benchmark needs a weighted_qp controller to drive the loop"
+    )
 
 
 def interleaved_run(
@@ -181,9 +190,13 @@ def run_benchmark(config: str | Path = "experiments/compare.yaml", ticks: int | 
         "driver": driver,
         "controllers": {
             name: {"type": experiment.controllers[name].type, "median_us": t.median_us, "p99_us": t.p99_us}
-            for name, t in timings.items() if name in experiment.controllers
+            for name, t in timings.items()
+            if name in experiment.controllers
         },
-        "naive_mink_osqp": {"median_us": timings["naive_mink_osqp"].median_us, "p99_us": timings["naive_mink_osqp"].p99_us},
+        "naive_mink_osqp": {
+            "median_us": timings["naive_mink_osqp"].median_us,
+            "p99_us": timings["naive_mink_osqp"].p99_us,
+        },
         "pseudoinverse": {"name": pinv, "median_us": timings[pinv].median_us, "p99_us": timings[pinv].p99_us},
         "naive_max_deviation_rad_s": deviation,
         "scaling_us": scaling,
@@ -201,9 +214,14 @@ def run_benchmark(config: str | Path = "experiments/compare.yaml", ticks: int | 
         ratios["hierarchical_vs_weighted"] = timings[hierarchical].median_us / weighted
     result["ratios"] = ratios
     result["targets"] = {
-        key: {"text": text, "limit": limit, "ratio": ratios[key],
-              "met": ratios[key] <= limit if sense == "<=" else ratios[key] >= limit}
-        for key, (text, limit, sense) in TARGETS.items() if key in ratios
+        key: {
+            "text": text,
+            "limit": limit,
+            "ratio": ratios[key],
+            "met": ratios[key] <= limit if sense == "<=" else ratios[key] >= limit,
+        }
+        for key, (text, limit, sense) in TARGETS.items()
+        if key in ratios
     }
     return result
 

@@ -62,8 +62,13 @@ def per_period(log: RunLog) -> list[dict[str, float]]:
         first, last = int(round((end - 2 * log.trajectory.leg_time) / log.dt)), int(round(end / log.dt))
         if last >= log.ticks:
             break
-        rows.append({"period": k, "ee_error_max_m": float(error[first : last + 1].max()),
-                     "min_clearance_m": float(clearance[first : last + 1].min())})
+        rows.append(
+            {
+                "period": k,
+                "ee_error_max_m": float(error[first : last + 1].max()),
+                "min_clearance_m": float(clearance[first : last + 1].min()),
+            }
+        )
     return rows
 
 
@@ -92,13 +97,17 @@ def task_failures(log: RunLog, masks: dict[str, np.ndarray] | None = None) -> li
 
     def tracking(tick: int) -> str:
         worst, p = int(np.argmax(error)), log.desired[tick]
-        return (f"end-effector error {error[tick] * 1e3:.2f} mm > 1 mm with the reference at "
-                f"({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}); largest {error[worst] * 1e3:.1f} mm at t = {worst * log.dt:.2f} s")
+        return (
+            f"end-effector error {error[tick] * 1e3:.2f} mm > 1 mm with the reference at "
+            f"({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}); largest {error[worst] * 1e3:.1f} mm at t = {worst * log.dt:.2f} s"
+        )
 
     def collision(tick: int) -> str:
         arm, obstacle = np.unravel_index(int(np.argmin(log.distances[tick])), log.distances.shape[1:])
-        return (f"{log.scene.geom_name(log.scene.arm_geom_ids[arm])} inside {list(log.scene.obstacle_ids)[obstacle]} "
-                f"by {-log.distances[tick, arm, obstacle] * 1e2:.2f} cm; deepest {-clearance.min() * 1e2:.2f} cm")
+        return (
+            f"{log.scene.geom_name(log.scene.arm_geom_ids[arm])} inside {list(log.scene.obstacle_ids)[obstacle]} "
+            f"by {-log.distances[tick, arm, obstacle] * 1e2:.2f} cm; deepest {-clearance.min() * 1e2:.2f} cm"
+        )
 
     def joint_limit(tick: int) -> str:
         joint = int(np.argmin(log.limit_margin[tick]))
@@ -109,8 +118,12 @@ def task_failures(log: RunLog, masks: dict[str, np.ndarray] | None = None) -> li
         joint = int(np.argmax(speed))
         return f"joint{joint + 1} at {speed[joint]:.3f} rad/s > {log.velocity_limit:.3f} rad/s"
 
-    for kind, detail in (("tracking_lost", tracking), ("collision", collision),
-                         ("joint_limit", joint_limit), ("joint_speed", joint_speed)):
+    for kind, detail in (
+        ("tracking_lost", tracking),
+        ("collision", collision),
+        ("joint_limit", joint_limit),
+        ("joint_speed", joint_speed),
+    ):
         add(kind, detail)
     return out
 

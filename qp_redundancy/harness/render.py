@@ -56,7 +56,9 @@ def load_recordings(results: Path, controllers: Sequence[str] | None = None) -> 
                 scene_path = root / scene_path
                 break
     scene = Scene.load(scene_path)
-    scene.apply_obstacles({n: {"pos": o.get("pos"), "radius": o.get("radius")} for n, o in config.get("obstacles", {}).items()})
+    scene.apply_obstacles(
+        {n: {"pos": o.get("pos"), "radius": o.get("radius")} for n, o in config.get("obstacles", {}).items()}
+    )
     recordings = []
     for name in names:
         columns = read_timeseries(results / f"timeseries_{name}.csv")
@@ -93,7 +95,9 @@ def _add_segment(scene: mujoco.MjvScene, start, end, width: float, rgba) -> None
     if scene.ngeom >= scene.maxgeom:
         return
     geom = scene.geoms[scene.ngeom]
-    mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(), np.asarray(rgba, np.float32))
+    mujoco.mjv_initGeom(
+        geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(), np.asarray(rgba, np.float32)
+    )
     mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, width, np.asarray(start, float), np.asarray(end, float))
     scene.ngeom += 1
 
@@ -119,8 +123,10 @@ class FrameRenderer:
         try:
             self.renderer = mujoco.Renderer(scene.model, height, width)
         except Exception as exc:  # no EGL / OSMesa / GLFW context
-            raise RenderError(f"no OpenGL backend for offscreen rendering ({type(exc).__name__}: {exc}); "
-                              "set MUJOCO_GL=egl or MUJOCO_GL=osmesa") from None
+            raise RenderError(
+                f"no OpenGL backend for offscreen rendering ({type(exc).__name__}: {exc}); "
+                "set MUJOCO_GL=egl or MUJOCO_GL=osmesa"
+            ) from None
         self.scene, self.data, self.line = scene, mujoco.MjData(scene.model), line
         self.camera = _camera()
         self.options = mujoco.MjvOption()
@@ -142,8 +148,14 @@ class FrameRenderer:
             _add_segment(view, a, b, 0.004, (0.1, 0.6, 1.0, 1.0))
         image = self.renderer.render()
         error = np.linalg.norm(recording.desired[tick] - recording.actual[tick]) * 1e3
-        return _caption(image, [recording.name, f"t = {recording.time[tick]:5.2f} s",
-                                f"error {error:6.3f} mm   clearance {recording.clearance[tick] * 100:5.2f} cm"])
+        return _caption(
+            image,
+            [
+                recording.name,
+                f"t = {recording.time[tick]:5.2f} s",
+                f"error {error:6.3f} mm   clearance {recording.clearance[tick] * 100:5.2f} cm",
+            ],
+        )
 
 
 def _painter(
@@ -169,8 +181,14 @@ def frame_ticks(recording: Recording, fps: int = FPS, max_seconds: float | None 
 
 
 def render_video(
-    results: Path, out: Path | None = None, controllers: Sequence[str] | None = None, gif: bool = False,
-    side_by_side: bool = False, width: int = 640, height: int = 480, max_seconds: float | None = None,
+    results: Path,
+    out: Path | None = None,
+    controllers: Sequence[str] | None = None,
+    gif: bool = False,
+    side_by_side: bool = False,
+    width: int = 640,
+    height: int = 480,
+    max_seconds: float | None = None,
 ) -> Path:
     """Write the replay of ``results`` (every controller one after another, or side by side)
     to ``out`` (default RESULTS/replay.mp4 or replay.gif); returns the path written."""
@@ -179,8 +197,11 @@ def render_video(
     painter, recordings = _painter(results, controllers, width, height, split=side_by_side)
     out = Path(out) if out else Path(results) / ("replay.gif" if gif else "replay.mp4")
     fps = 12 if gif else FPS
-    options = {"duration": 1000.0 / fps, "loop": 0} if gif else {"fps": fps, "codec": "libx264", "quality": 7,
-                                                                 "macro_block_size": 8}
+    options = (
+        {"duration": 1000.0 / fps, "loop": 0}
+        if gif
+        else {"fps": fps, "codec": "libx264", "quality": 7, "macro_block_size": 8}
+    )
     with atomic_path(out) as temporary:
         writer = imageio.get_writer(temporary, **options)
         try:
@@ -191,7 +212,11 @@ def render_video(
 
 
 def _write_frames(
-    writer: Any, painter: FrameRenderer, recordings: list[Recording], fps: int, side_by_side: bool,
+    writer: Any,
+    painter: FrameRenderer,
+    recordings: list[Recording],
+    fps: int,
+    side_by_side: bool,
     max_seconds: float | None,
 ) -> None:
     """Append every frame of the replay to ``writer``."""
@@ -207,7 +232,12 @@ def _write_frames(
 
 
 def render_frame(
-    results: Path, out: Path, at: float, controllers: Sequence[str] | None = None, width: int = 480, height: int = 360,
+    results: Path,
+    out: Path,
+    at: float,
+    controllers: Sequence[str] | None = None,
+    width: int = 480,
+    height: int = 360,
 ) -> Path:
     """A PNG of the instant ``at`` (s), the controllers side by side."""
     from PIL import Image
@@ -230,8 +260,10 @@ def has_display() -> bool:
 def replay(results: Path, controller: str | None = None, speed: float = 1.0) -> None:
     """Play a recorded run in MuJoCo's interactive viewer (needs a display)."""
     if not has_display():
-        raise RenderError("no display here (DISPLAY and WAYLAND_DISPLAY are unset): the viewer needs a desktop "
-                          "session; `qp-redundancy render` writes a video instead")
+        raise RenderError(
+            "no display here (DISPLAY and WAYLAND_DISPLAY are unset): the viewer needs a desktop "
+            "session; `qp-redundancy render` writes a video instead"
+        )
     import mujoco.viewer
 
     scene, recordings, _ = load_recordings(results, [controller] if controller else None)

@@ -38,7 +38,8 @@ def build_motions(experiment: Experiment, scene: Scene) -> dict[str, Motion]:
     """The motion law of every obstacle that has one, from its (possibly overridden) position."""
     return {
         name: build_motion(o.motion, scene.obstacle_position(name))
-        for name, o in experiment.obstacles.items() if o.motion is not None
+        for name, o in experiment.obstacles.items()
+        if o.motion is not None
     }
 
 
@@ -47,9 +48,7 @@ def build_trajectory(experiment: Experiment) -> LineTrajectory:
     return LineTrajectory.for_periods(t.pa, t.pb, experiment.periods, t.leg_time, t.blend, t.start)
 
 
-def run_experiment(
-    experiment: Experiment, progress: Callable[[str], None] | None = None
-) -> ExperimentResult:
+def run_experiment(experiment: Experiment, progress: Callable[[str], None] | None = None) -> ExperimentResult:
     """Simulate every controller of ``experiment``; Ctrl-C stops early with what is done."""
     result = ExperimentResult(experiment)
     trajectory = build_trajectory(experiment)
@@ -59,8 +58,15 @@ def run_experiment(
                 progress(f"running {name} ({spec.type}) ...")
             controller = spec.build(experiment.dt)
             scene = build_scene(experiment)
-            run = simulate(scene, controller, trajectory, experiment.dt, velocity_limit=experiment.velocity_limit,
-                           motions=build_motions(experiment, scene), plant=experiment.simulation)
+            run = simulate(
+                scene,
+                controller,
+                trajectory,
+                experiment.dt,
+                velocity_limit=experiment.velocity_limit,
+                motions=build_motions(experiment, scene),
+                plant=experiment.simulation,
+            )
             for event in run.events[:LOGGED_EVENTS]:
                 log.warning("%s: tick %d (t = %.2f s) %s: %s", name, event.tick, event.time, event.kind, event.message)
             if len(run.events) > LOGGED_EVENTS:
@@ -79,7 +85,11 @@ def run_experiment(
 def save_result(result: ExperimentResult, out_dir: Path) -> str:
     """Write the results folder (atomically) and return the summary text."""
     return write_results(
-        out_dir, result.experiment.name, result.experiment.resolved(), result.metrics, result.logs,
+        out_dir,
+        result.experiment.name,
+        result.experiment.resolved(),
+        result.metrics,
+        result.logs,
         partial=result.interrupted,
     )
 

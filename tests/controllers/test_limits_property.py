@@ -35,7 +35,9 @@ def test_one_tick_respects_joint_speed_and_collision_limits(fractions, target, v
     cls = HierarchicalQpController if hierarchical else WeightedQpController
     controller = cls(DT, collision_limit=COLLISION)
     controller.reset(scene, q)
-    reference = Sample(controller.stack.kinematics.ee_position() + np.array(target), 5 * np.array(velocity), np.zeros(3))
+    reference = Sample(
+        controller.stack.kinematics.ee_position() + np.array(target), 5 * np.array(velocity), np.zeros(3)
+    )
     qdot = controller(State(0, 0.0, q), reference)
     assert np.all(np.isfinite(qdot))
     assert np.all(np.abs(qdot) <= np.pi)

@@ -10,8 +10,18 @@ from tests.helpers import DT, assert_limits_hold_every_tick, report_trajectory, 
 
 SAFETY_FIRST = dict(
     tasks={
-        "keep_red": {"type": "obstacle_distance", "obstacle": "obstacle_red", "mode": "inequality", "min_distance": 0.03},
-        "keep_green": {"type": "obstacle_distance", "obstacle": "obstacle_green", "mode": "inequality", "min_distance": 0.03},
+        "keep_red": {
+            "type": "obstacle_distance",
+            "obstacle": "obstacle_red",
+            "mode": "inequality",
+            "min_distance": 0.03,
+        },
+        "keep_green": {
+            "type": "obstacle_distance",
+            "obstacle": "obstacle_green",
+            "mode": "inequality",
+            "min_distance": 0.03,
+        },
     },
     levels=[["keep_red", "keep_green"], ["ee"], ["avoid_red", "avoid_green"], ["posture"]],
 )

@@ -159,7 +159,9 @@ class HierarchicalQpController(QpController[HierarchicalQpParams]):
             solution = backend.solve(P, q, G, h, lb=box_lb, ub=box_ub, B=box_rows)
             if not solution.found:
                 fallback = "zero velocity" if index == 0 else f"level {index} solution"
-                self._report(state, "solver_failure", f"hierarchical QP level {index + 1}: {solution.status}; {fallback}")
+                self._report(
+                    state, "solver_failure", f"hierarchical QP level {index + 1}: {solution.status}; {fallback}"
+                )
                 return results or [np.zeros(nv)]
             # Inside the joint box to the letter (OSQP meets it only to its tolerance).
             dq = np.clip(solution.x[:nv] if first else dq + N @ solution.x[:nv], lb, ub)

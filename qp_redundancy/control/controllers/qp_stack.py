@@ -137,9 +137,7 @@ def task_residual(task: BaseTask, configuration: mink.Configuration) -> tuple[np
     return W / math.sqrt(2.0), w / math.sqrt(2.0), 0.0
 
 
-def stack_residuals(
-    tasks: list[BaseTask], configuration: mink.Configuration
-) -> tuple[np.ndarray, np.ndarray, float]:
+def stack_residuals(tasks: list[BaseTask], configuration: mink.Configuration) -> tuple[np.ndarray, np.ndarray, float]:
     """(W, w, mu): stacked cost-weighted Jacobians and errors, so that the tasks' cost is
     ||W dq - w||^2, and their summed Levenberg-Marquardt term mu."""
     residuals = [task_residual(task, configuration) for task in tasks]

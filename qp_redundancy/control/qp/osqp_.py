@@ -42,10 +42,27 @@ def upper_triangle_order(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 # Settings a user may pass (numbers and booleans); others would only fail at the first solve.
 USER_SETTINGS = (
-    "verbose", "warm_starting", "scaling", "polishing", "rho", "sigma", "alpha", "adaptive_rho",
-    "adaptive_rho_interval", "adaptive_rho_fraction", "adaptive_rho_tolerance", "max_iter", "eps_abs",
-    "eps_rel", "eps_prim_inf", "eps_dual_inf", "scaled_termination", "check_termination", "time_limit",
-    "delta", "polish_refine_iter",
+    "verbose",
+    "warm_starting",
+    "scaling",
+    "polishing",
+    "rho",
+    "sigma",
+    "alpha",
+    "adaptive_rho",
+    "adaptive_rho_interval",
+    "adaptive_rho_fraction",
+    "adaptive_rho_tolerance",
+    "max_iter",
+    "eps_abs",
+    "eps_rel",
+    "eps_prim_inf",
+    "eps_dual_inf",
+    "scaled_termination",
+    "check_termination",
+    "time_limit",
+    "delta",
+    "polish_refine_iter",
 )
 
 
@@ -133,7 +150,9 @@ class OsqpBackend(QpBackend):
     def _setup(self, P, q, values) -> None:
         n = len(q)
         rows, cols = self._triu
-        P_csc = sp.csc_matrix((P[rows, cols], rows, np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])), shape=(n, n))
+        P_csc = sp.csc_matrix(
+            (P[rows, cols], rows, np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])), shape=(n, n)
+        )
         mask = self._C_mask
         row_index = np.concatenate([np.flatnonzero(mask[:, j]) for j in range(n)])
         indptr = np.concatenate([[0], np.cumsum(mask.sum(axis=0))])

@@ -47,7 +47,9 @@ class EndEffectorPositionTask(mink.FrameTask):
         kinematics = self.kinematics
         p = kinematics.ee_position()
         dt = self.dt
-        step = dt * (reference.velocity + 0.5 * dt * reference.acceleration + self.feedback_gain * (reference.position - p))
+        step = dt * (
+            reference.velocity + 0.5 * dt * reference.acceleration + self.feedback_gain * (reference.position - p)
+        )
         pose = self.transform_target_to_world.wxyz_xyz  # updated in place, wxyz then xyz
         mujoco.mju_mat2Quat(pose[:4], kinematics.data.site_xmat[kinematics.scene.ee_site_id])
         pose[4:] = p + step

@@ -62,4 +62,6 @@ class PostureSpec(TaskSpec):
     def check(self, scene: Scene, dt: float, source: str, key: str) -> None:
         check_gain(self.gain, dt, source, key)
         if self.target is not None and len(self.target) != scene.nv:
-            raise ConfigError(source, join(key, "target"), f"expected {scene.nv} joint positions, got {len(self.target)}")
+            raise ConfigError(
+                source, join(key, "target"), f"expected {scene.nv} joint positions, got {len(self.target)}"
+            )

@@ -65,7 +65,9 @@ class ObstacleConfig:
 def _check_motion(motion: MotionConfig, source: str, key: str) -> None:
     def vector(name: str, value: Any) -> None:
         if value is None or len(value) != 3:
-            raise ConfigError(source, f"{key}.{name}", f"expected 3 components for a {motion.type} motion, got {value!r}")
+            raise ConfigError(
+                source, f"{key}.{name}", f"expected 3 components for a {motion.type} motion, got {value!r}"
+            )
 
     if motion.type == "constant_velocity":
         vector("velocity", motion.velocity)
@@ -146,7 +148,9 @@ def _check_dynamic(experiment: Experiment, scene: Scene, source: str) -> None:
     steps = experiment.dt / model.opt.timestep
     if abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
         raise ConfigError(
-            source, "dt", f"expected a multiple of the scene's timestep {model.opt.timestep} s for a dynamic run, got {experiment.dt}"
+            source,
+            "dt",
+            f"expected a multiple of the scene's timestep {model.opt.timestep} s for a dynamic run, got {experiment.dt}",
         )
 
 
@@ -229,4 +233,3 @@ def load_experiment(path: str | Path, overrides: list[str] | None = None) -> Exp
 def params_from_kwargs(kind: str, kwargs: dict[str, Any]) -> Any:
     """Controller parameters from Python keyword arguments, validated like a config."""
     return parse_controller({"type": kind, **kwargs}, source="<arguments>")[1]
-

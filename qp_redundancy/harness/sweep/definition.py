@@ -68,7 +68,9 @@ def _expand_study(name: str, body: Any, source: str) -> Study:
         raise ConfigError(source, where or "grid", "expected a mapping with grid, zip or points")
     for key in body:
         if key not in STUDY_KEYS:
-            raise ConfigError(source, f"{where}.{key}".strip("."), f"unknown key; expected one of {', '.join(sorted(STUDY_KEYS))}")
+            raise ConfigError(
+                source, f"{where}.{key}".strip("."), f"unknown key; expected one of {', '.join(sorted(STUDY_KEYS))}"
+            )
     axes: list[list[str]] = []
     factors: list[list[dict[str, Any]]] = []
     grid = body.get("grid") or {}
@@ -85,14 +87,22 @@ def _expand_study(name: str, body: Any, source: str) -> Study:
     if zipped:
         lengths = {key: len(v) if isinstance(v, list) else -1 for key, v in zipped.items()}
         if min(lengths.values()) < 1 or len(set(lengths.values())) != 1:
-            raise ConfigError(source, f"{where}.zip".strip("."), f"expected non-empty lists of one length, got {lengths}")
+            raise ConfigError(
+                source, f"{where}.zip".strip("."), f"expected non-empty lists of one length, got {lengths}"
+            )
         axes.append(list(zipped))
         count = next(iter(lengths.values()))
         factors.append([{key: zipped[key][i] for key in zipped} for i in range(count)])
-    points = [dict(itertools.chain.from_iterable(d.items() for d in combo)) for combo in itertools.product(*factors)] if factors else []
+    points = (
+        [dict(itertools.chain.from_iterable(d.items() for d in combo)) for combo in itertools.product(*factors)]
+        if factors
+        else []
+    )
     explicit = body.get("points") or []
     if not isinstance(explicit, list) or not all(isinstance(p, dict) and p for p in explicit):
-        raise ConfigError(source, f"{where}.points".strip("."), "expected a list of non-empty mappings of dotted keys to values")
+        raise ConfigError(
+            source, f"{where}.points".strip("."), "expected a list of non-empty mappings of dotted keys to values"
+        )
     points += [dict(p) for p in explicit]
     if not points:
         raise ConfigError(source, where or "grid", "the study has no points")
@@ -139,4 +149,3 @@ def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
 
 def _describe(overrides: dict[str, Any]) -> str:
     return ", ".join(f"{k}={v}" for k, v in overrides.items())
-

@@ -40,7 +40,10 @@ def _cache_path(out_dir: Path, key: str) -> Path:
 
 
 def run_sweep(
-    sweep: Sweep, out_dir: Path, workers: int | None = None, force: bool = False,
+    sweep: Sweep,
+    out_dir: Path,
+    workers: int | None = None,
+    force: bool = False,
     progress: Callable[[int, int, SweepOutcome], None] | None = None,
 ) -> SweepOutcome:
     """Run every point not already cached in ``out_dir``/points (unless ``force``), in a
@@ -76,7 +79,9 @@ def run_sweep(
                     outcome.errors[key] = f"{type(exc).__name__}: {exc}"
                 else:
                     outcome.metrics[key] = metrics
-                    write_atomic(_cache_path(out_dir, key), json.dumps({"config": pending[key].resolved(), "metrics": metrics}))
+                    write_atomic(
+                        _cache_path(out_dir, key), json.dumps({"config": pending[key].resolved(), "metrics": metrics})
+                    )
                 if progress:
                     progress(len(outcome.metrics) + len(outcome.errors), total, outcome)
     except KeyboardInterrupt:
@@ -87,11 +92,12 @@ def run_sweep(
     return outcome
 
 
-
 def print_progress(done: int, total: int, outcome: SweepOutcome) -> None:
     width = 30
     filled = int(width * done / max(total, 1))
     bar = "#" * filled + "-" * (width - filled)
-    line = f"{outcome.sweep.name}: [{bar}] {done}/{total} points ({outcome.cached} cached, {len(outcome.errors)} failed)"
+    line = (
+        f"{outcome.sweep.name}: [{bar}] {done}/{total} points ({outcome.cached} cached, {len(outcome.errors)} failed)"
+    )
     end = "\r" if sys.stderr.isatty() and done < total else "\n"
     print(line, end=end, file=sys.stderr, flush=True)

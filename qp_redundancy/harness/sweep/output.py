@@ -42,11 +42,15 @@ def sweep_rows(outcome: SweepOutcome) -> list[dict[str, Any]]:
         base.update({k: json.dumps(point.overrides[k]) if k in point.overrides else "" for k in keys})
         if point.key in outcome.errors or point.key not in outcome.metrics:
             status = "failed" if point.key in outcome.errors else "not run"
-            rows.append({**base, "controller": "", "type": "", "status": status, "error": outcome.errors.get(point.key, "")})
+            rows.append(
+                {**base, "controller": "", "type": "", "status": status, "error": outcome.errors.get(point.key, "")}
+            )
             continue
         for name, metrics in outcome.metrics[point.key].items():
             kind = point.experiment.controllers[name].type
-            rows.append({**base, "controller": name, "type": kind, "status": "ok", "error": "", **_flat_metrics(metrics)})
+            rows.append(
+                {**base, "controller": name, "type": kind, "status": "ok", "error": "", **_flat_metrics(metrics)}
+            )
     return rows
 
 
@@ -65,8 +69,12 @@ def rows_csv(rows: list[dict[str, Any]]) -> str:
 def rows_markdown(outcome: SweepOutcome, rows: list[dict[str, Any]]) -> str:
     sweep = outcome.sweep
     title = f"# Sweep {sweep.name}" + (" (partial)" if outcome.interrupted else "")
-    parts = [title, "", f"{len(sweep.points)} points, {outcome.cached} reused from the cache, "
-             f"{len(outcome.errors)} failed.", ""]
+    parts = [
+        title,
+        "",
+        f"{len(sweep.points)} points, {outcome.cached} reused from the cache, {len(outcome.errors)} failed.",
+        "",
+    ]
     for study in sweep.studies:
         keys = [k for axis in study.axes for k in axis] or sorted({k for p in study.points for k in p})
         header = ["point", *keys, "controller", *[label for _, label, _, _ in TABLE_METRICS]]
@@ -91,8 +99,11 @@ def plot_studies(outcome: SweepOutcome, rows: list[dict[str, Any]], out_dir: Pat
     import numpy as np
 
     paths = []
-    shown = [("ee_error_max_m", "EE error max (mm)", 1e3), ("min_clearance_m", "min clearance (cm)", 1e2),
-             ("periods_completed", "periods completed", 1)]
+    shown = [
+        ("ee_error_max_m", "EE error max (mm)", 1e3),
+        ("min_clearance_m", "min clearance (cm)", 1e2),
+        ("periods_completed", "periods completed", 1),
+    ]
     for study in outcome.sweep.studies:
         ok = [r for r in rows if r["study"] == study.name and r["status"] == "ok"]
         if not ok or len(study.axes) not in (1, 2):
@@ -105,15 +116,23 @@ def plot_studies(outcome: SweepOutcome, rows: list[dict[str, Any]], out_dir: Pat
             for name in controllers:
                 mine = {",".join(r[k] for k in axis): r for r in ok if r["controller"] == name}
                 for ax, (metric, label, scale) in zip(axes, shown):
-                    ax.plot(range(len(labels)), [mine[l][metric] * scale if l in mine else np.nan for l in labels],
-                            "o-", label=name)
+                    ax.plot(
+                        range(len(labels)),
+                        [mine[l][metric] * scale if l in mine else np.nan for l in labels],
+                        "o-",
+                        label=name,
+                    )
                     ax.set_ylabel(label)
                     ax.grid(alpha=0.3)
             axes[-1].set_xticks(range(len(labels)), labels)
             axes[-1].set_xlabel(" , ".join(axis))
             axes[0].legend(fontsize=8)
         else:
-            (kx,), (ky,) = study.axes if all(len(a) == 1 for a in study.axes) else ([",".join(study.axes[0])], [",".join(study.axes[1])])
+            (kx,), (ky,) = (
+                study.axes
+                if all(len(a) == 1 for a in study.axes)
+                else ([",".join(study.axes[0])], [",".join(study.axes[1])])
+            )
             xs = list(dict.fromkeys(r.get(kx, "") for r in ok))
             ys = list(dict.fromkeys(r.get(ky, "") for r in ok))
             fig, axes = plt.subplots(len(controllers), 2, figsize=(11, 3.6 * len(controllers)), squeeze=False)
@@ -143,10 +162,13 @@ def write_sweep_results(outcome: SweepOutcome, out_dir: Path) -> str:
     markdown = rows_markdown(outcome, rows)
     write_atomic(out_dir / "sweep.csv", rows_csv(rows))
     write_atomic(out_dir / "sweep.md", markdown)
-    document = {"sweep": outcome.sweep.definition, "base": outcome.sweep.base_raw, "partial": outcome.interrupted,
-                "rows": rows}
+    document = {
+        "sweep": outcome.sweep.definition,
+        "base": outcome.sweep.base_raw,
+        "partial": outcome.interrupted,
+        "rows": rows,
+    }
     write_atomic(out_dir / "sweep.json", json.dumps(document, indent=2, default=str))
     plot_studies(outcome, rows, out_dir)
     write_report(out_dir)
     return markdown
-
