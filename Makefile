@@ -20,13 +20,13 @@ test: venv
 	$(BIN)/python -m pytest -q
 
 lint: venv
-	$(BIN)/ruff check qp_redundancy tests examples
-	$(BIN)/ruff format --check qp_redundancy tests examples
+	$(BIN)/ruff check qp_redundancy tests
+	$(BIN)/ruff format --check qp_redundancy tests
 	$(BIN)/mypy
 
 format: venv
-	$(BIN)/ruff format qp_redundancy tests examples
-	$(BIN)/ruff check --fix qp_redundancy tests examples
+	$(BIN)/ruff format qp_redundancy tests
+	$(BIN)/ruff check --fix qp_redundancy tests
 
 clean:
 	rm -rf $(VENV) results build dist

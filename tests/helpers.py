@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+
 from qp_redundancy.control.trajectory import LineTrajectory
 
 ROOT = Path(__file__).resolve().parents[1]

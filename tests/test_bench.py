@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import json
 
-from qp_redundancy.harness.bench import NaiveMinkWeightedQp, interleaved_run
 from qp_redundancy.cli import main
-from qp_redundancy.harness.config import load_experiment
 from qp_redundancy.control.controllers import WeightedQpController
+from qp_redundancy.harness.bench import NaiveMinkWeightedQp, interleaved_run
+from qp_redundancy.harness.config import load_experiment
 from qp_redundancy.harness.runner import build_scene, build_trajectory
 from tests.helpers import ROOT
 

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qp_redundancy.harness.config import ConfigError, load_experiment
 from qp_redundancy.control.controllers import HierarchicalQpController, PseudoinverseController, WeightedQpController
-from qp_redundancy.harness.metrics import compute_metrics
 from qp_redundancy.control.motion import ConstantVelocity, Sinusoid, Waypoints
-from qp_redundancy.harness.runner import build_motions, build_scene, run_experiment
 from qp_redundancy.control.scene import Scene
 from qp_redundancy.control.simulate import simulate
+from qp_redundancy.harness.config import ConfigError, load_experiment
+from qp_redundancy.harness.metrics import compute_metrics
+from qp_redundancy.harness.runner import build_motions, build_scene, run_experiment
 from tests.helpers import DT, ROOT, SCENE, assert_limits_hold_every_tick, report_trajectory
 
 # Measured on the report's scenario, 10 periods: largest end-effector error 0.44 mm (weighted)
@@ -65,7 +65,7 @@ def test_moving_obstacles_follow_their_law_and_collision_limits_hold() -> None:
     result = run_experiment(experiment)
     motions = build_motions(experiment, build_scene(experiment))
     names = list(build_scene(experiment).obstacle_ids)
-    for name, log in result.logs.items():
+    for log in result.logs.values():
         for j, obstacle in enumerate(names):
             expected = np.array([motions[obstacle].position(t) for t in log.time])
             np.testing.assert_allclose(log.obstacle_positions[:, j], expected, atol=1e-12)

@@ -10,7 +10,6 @@ import pytest
 
 from qp_redundancy.control.scene import Scene
 from qp_redundancy.errors import SceneError
-
 from tests.helpers import ARM_ONLY, SCENE
 
 L1, L2, L3, L4, L5 = 0.267, 0.293, 0.0525, 0.3512, 0.1232

@@ -8,8 +8,8 @@ import json
 import pytest
 import yaml
 
-from qp_redundancy.harness import runner
 from qp_redundancy.cli import main
+from qp_redundancy.harness import runner
 from qp_redundancy.harness.config import ConfigError, set_path
 from qp_redundancy.harness.sweep import load_sweep, run_sweep, write_sweep_results
 from tests.helpers import ROOT

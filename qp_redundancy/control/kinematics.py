@@ -99,8 +99,8 @@ class Kinematics:
         self._cache.clear()
         self._cached_q[:] = self.configuration.data.qpos
 
-    def at(self, configuration: mink.Configuration) -> "Kinematics":
-        """This cache, made valid for ``configuration``: the one mink hands a task or limit.
+    def at(self, configuration: mink.Configuration) -> Kinematics:
+        """The cache, made valid for ``configuration``: the one mink hands a task or limit.
 
         mink's contract is that a task computes from the configuration it is given. The cache
         is keyed on that configuration's joint positions: when they differ from those it was

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 
 class Motion(abc.ABC):
+    """An obstacle's motion law: position (m) and velocity (m/s) at time t (s), world frame."""
+
     @abc.abstractmethod
     def position(self, t: float) -> np.ndarray: ...
 
@@ -69,15 +72,15 @@ class Waypoints(Motion):
         return (self.points[k + 1] - self.points[k]) / (self.times[k + 1] - self.times[k])
 
 
-def build_motion(spec: object, start: np.ndarray) -> Motion:
+def build_motion(spec: Any, start: np.ndarray) -> Motion:
     """The motion a (validated) config ``MotionConfig`` describes, from ``start``."""
-    start = np.asarray(start, dtype=float)
-    kind = getattr(spec, "type")
+    start = np.asarray(start, dtype=np.float64)
+    kind = spec.type
     if kind == "constant_velocity":
-        return ConstantVelocity(start, np.asarray(spec.velocity, dtype=float))  # type: ignore[attr-defined]
+        return ConstantVelocity(start, np.asarray(spec.velocity, dtype=np.float64))
     if kind == "sinusoid":
-        axis = np.asarray(spec.axis, dtype=float)  # type: ignore[attr-defined]
-        return Sinusoid(start, axis / np.linalg.norm(axis), spec.amplitude, spec.frequency, spec.phase)  # type: ignore[attr-defined]
+        axis = np.asarray(spec.axis, dtype=np.float64)
+        return Sinusoid(start, axis / float(np.linalg.norm(axis)), spec.amplitude, spec.frequency, spec.phase)
     if kind == "waypoints":
-        return Waypoints(np.asarray(spec.times, dtype=float), np.asarray(spec.points, dtype=float))  # type: ignore[attr-defined]
+        return Waypoints(np.asarray(spec.times, dtype=np.float64), np.asarray(spec.points, dtype=np.float64))
     raise ValueError(f"unknown motion type {kind!r}")

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping, Sequence
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import SceneError
 
@@ -41,7 +42,7 @@ class Scene:
     obstacle_velocities: dict[str, np.ndarray] = field(default_factory=dict)  # m/s, world frame, 0 if absent
 
     @classmethod
-    def load(cls, path: str | Path) -> "Scene":
+    def load(cls, path: str | Path) -> Scene:
         """Compile ``path`` and collect the named geoms, the ``ee`` site and the ``init`` key."""
         path = Path(path)
         if not path.is_file():
@@ -56,7 +57,7 @@ class Scene:
     @classmethod
     def with_extra_cylinders(
         cls, path: str | Path, positions: Sequence[Sequence[float]], radius: float = 0.05, half_height: float = 0.4
-    ) -> "Scene":
+    ) -> Scene:
         """The scene of ``path`` with vertical cylinders ``obstacle_extra_<k>`` added at
         ``positions`` (centres, world frame), e.g. for scaling studies."""
         spec = mujoco.MjSpec.from_file(str(path))
@@ -71,7 +72,7 @@ class Scene:
         return cls.from_model(spec.compile(), Path(path))
 
     @classmethod
-    def from_model(cls, model: mujoco.MjModel, path: Path) -> "Scene":
+    def from_model(cls, model: mujoco.MjModel, path: Path) -> Scene:
         """Collect the named geoms, the ``ee`` site and the ``init`` key of a compiled model."""
         names = [model.geom(i).name for i in range(model.ngeom)]
         arm = np.array([i for i, n in enumerate(names) if n.startswith(ARM_GEOM_PREFIX)], dtype=int)
@@ -120,7 +121,7 @@ class Scene:
     def obstacle_position(self, name: str) -> np.ndarray:
         return self.model.geom_pos[self.obstacle_ids[name]].copy()
 
-    def move_obstacle(self, name: str, pos: Sequence[float] | None = None, radius: float | None = None) -> None:
+    def move_obstacle(self, name: str, pos: ArrayLike | None = None, radius: float | None = None) -> None:
         """Place obstacle ``name`` at ``pos`` (world frame) and/or give it a new ``radius``.
 
         The geom's bounding sphere and box are updated too, so broad-phase culling stays exact.

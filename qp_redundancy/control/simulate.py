@@ -37,7 +37,7 @@ class RunLog:
     compute_us: np.ndarray
     velocity_limit: float
     events: list[Event] = field(default_factory=list)
-    obstacle_positions: np.ndarray | None = None  # (ticks, obstacles, 3)
+    obstacle_positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))  # (ticks, obstacles, 3)
     interrupted: bool = False  # stopped early (Ctrl-C); the arrays hold the ticks done
 
     def truncate(self, ticks: int) -> None:

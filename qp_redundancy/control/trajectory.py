@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 @dataclass(frozen=True)
@@ -114,10 +115,19 @@ class LineTrajectory:
 
     @classmethod
     def for_periods(
-        cls, pa, pb, periods: int, leg_time: float = 1.0, blend: float = 0.1, start=None
-    ) -> "LineTrajectory":
+        cls,
+        pa: ArrayLike,
+        pb: ArrayLike,
+        periods: int,
+        leg_time: float = 1.0,
+        blend: float = 0.1,
+        start: ArrayLike | None = None,
+    ) -> LineTrajectory:
         """The first leg to PB, then ``periods`` full PB -> PA -> PB cycles."""
-        return cls(pa, pb, leg_time, blend, 1 + 2 * periods, start)
+        start_point = None if start is None else np.asarray(start, dtype=float)
+        return cls(
+            np.asarray(pa, dtype=float), np.asarray(pb, dtype=float), leg_time, blend, 1 + 2 * periods, start_point
+        )
 
     @property
     def duration(self) -> float:

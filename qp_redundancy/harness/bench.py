@@ -31,7 +31,7 @@ from .runner import build_scene, build_trajectory, run_experiment
 NAIVE_SETTINGS = {k: v for k, v in DEFAULT_SETTINGS.items() if k != "warm_starting"}
 
 
-def naive_settings(params: WeightedQpParams) -> dict[str, object]:
+def naive_settings(params: WeightedQpParams) -> dict[str, Any]:
     """The OSQP settings of the persistent backend, for a cold solve."""
     return {**NAIVE_SETTINGS, **{k: v for k, v in params.solver_settings.items() if k != "warm_starting"}}
 
@@ -73,6 +73,8 @@ class NaiveMinkWeightedQp(WeightedQpController):
 
 @dataclass
 class Timing:
+    """Tick times of one contender (us)."""
+
     samples_us: list[float]
 
     @property
@@ -131,14 +133,14 @@ def interleaved_run(
 
 def extra_cylinder_positions(count: int) -> list[list[float]]:
     """``count`` cylinder centres on a circle of radius 1.5 m behind the arm (x < 0)."""
-    angles = np.linspace(0.6 * math.pi, 1.4 * math.pi, count) if count else []
+    angles: list[float] = list(np.linspace(0.6 * math.pi, 1.4 * math.pi, count)) if count else []
     return [[1.5 * math.cos(a), 1.5 * math.sin(a), 0.4] for a in angles]
 
 
 def scaling_run(experiment: Experiment, params: WeightedQpParams, ticks: int) -> dict[str, float]:
     """Median weighted-QP tick with 2, 8 and 32 obstacles, one soft distance task each,
     the three loops interleaved tick by tick."""
-    runs = []
+    runs: list[tuple[str, Controller[Any], np.ndarray, list[float]]] = []
     for count in SCALING_COUNTS:
         scene = Scene.with_extra_cylinders(experiment.scene_path, extra_cylinder_positions(count - 2))
         scene.apply_obstacles({n: {"pos": o.pos, "radius": o.radius} for n, o in experiment.obstacles.items()})

@@ -6,9 +6,10 @@ from __future__ import annotations
 import json
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -63,7 +64,7 @@ def load_recordings(results: Path, controllers: Sequence[str] | None = None) -> 
     for name in names:
         columns = read_timeseries(results / f"timeseries_{name}.csv")
 
-        def pick(keys: list[str]) -> np.ndarray:
+        def pick(keys: list[str], columns: dict[str, np.ndarray] = columns) -> np.ndarray:
             return np.column_stack([columns[k] for k in keys])
 
         distances = [k for k in columns if k.startswith("dist_")]
@@ -91,7 +92,9 @@ def _camera() -> mujoco.MjvCamera:
     return camera
 
 
-def _add_segment(scene: mujoco.MjvScene, start, end, width: float, rgba) -> None:
+def _add_segment(
+    scene: mujoco.MjvScene, start: np.ndarray, end: np.ndarray, width: float, rgba: tuple[float, ...]
+) -> None:
     if scene.ngeom >= scene.maxgeom:
         return
     geom = scene.geoms[scene.ngeom]
@@ -107,11 +110,12 @@ def _caption(frame: np.ndarray, lines: list[str]) -> np.ndarray:
 
     image = Image.fromarray(frame)
     draw = ImageDraw.Draw(image)
-    font = ImageFont.load_default(size=max(12, frame.shape[0] // 30))
+    size = max(12, frame.shape[0] // 30)
+    font = ImageFont.load_default(size=size)
     y = 6
     for line in lines:
         draw.text((8, y), line, fill=(255, 255, 255), font=font, stroke_width=2, stroke_fill=(0, 0, 0))
-        y += int(font.size * 1.25)
+        y += int(size * 1.25)
     return np.asarray(image)
 
 

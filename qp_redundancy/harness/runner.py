@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from ..control.motion import Motion, build_motion
 from ..control.scene import Scene
@@ -21,6 +22,8 @@ LOGGED_EVENTS = 5  # per controller; metrics.json lists them all
 
 @dataclass
 class ExperimentResult:
+    """Metrics and per-tick logs of every controller of one experiment run."""
+
     experiment: Experiment
     metrics: dict[str, dict[str, Any]] = field(default_factory=dict)
     logs: dict[str, RunLog] = field(default_factory=dict)

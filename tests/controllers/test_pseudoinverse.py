@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from qp_redundancy.control.controllers import PseudoinverseController
-from qp_redundancy.harness.metrics import compute_metrics
 from qp_redundancy.control.scene import Scene
 from qp_redundancy.control.simulate import simulate
 from qp_redundancy.control.state import State
 from qp_redundancy.control.trajectory import Sample
+from qp_redundancy.harness.metrics import compute_metrics
 from tests.helpers import DT, SCENE, report_trajectory
 from tests.test_scene import spec_transforms
 

@@ -65,7 +65,7 @@ class Controller(abc.ABC, Generic[P]):
 
     @abc.abstractmethod
     def __call__(self, state: State, reference: Reference) -> np.ndarray:
-        """qdot (rad/s, one entry per joint) for this tick."""
+        """Qdot (rad/s, one entry per joint) for this tick."""
 
     def _report(self, state: State, kind: str, message: str) -> None:
         self.events.append(Event(state.tick, state.time, kind, message))

@@ -109,7 +109,7 @@ class HierarchicalQpController(QpController[HierarchicalQpParams]):
         return self.solve_levels(state, reference)[-1]
 
     def solve_levels(self, state: State, reference: Reference) -> list[np.ndarray]:
-        """qdot after each level (the last is the command); stops at a failed level."""
+        """Qdot after each level (the last is the command); stops at a failed level."""
         stack, configuration, dt = self.stack, self.stack.configuration, self.dt
         stack.prepare(state, reference)
         nv = len(state.q)
@@ -144,7 +144,7 @@ class HierarchicalQpController(QpController[HierarchicalQpParams]):
             rows = [G if first else G @ N for G in kept_G]
             bounds = [h if first else h - G @ dq for G, h in zip(kept_G, kept_h)]
             box_rows, box_lb, box_ub = (None if first else N), lb - dq, ub - dq
-            if n_slack:
+            if G_k is not None and h_k is not None:
                 P.flat[nv * n + nv :: n + 1] = self.params.slack_cost
                 rows = [np.hstack([R, np.zeros((len(R), n_slack))]) for R in rows]
                 rows.append(np.hstack([G_k if first else G_k @ N, -np.eye(n_slack)]))
@@ -157,16 +157,17 @@ class HierarchicalQpController(QpController[HierarchicalQpParams]):
             G = np.vstack(rows) if rows else None
             h = np.concatenate(bounds) if bounds else None
             solution = backend.solve(P, q, G, h, lb=box_lb, ub=box_ub, B=box_rows)
-            if not solution.found:
+            x = solution.x
+            if not solution.found or x is None:
                 fallback = "zero velocity" if index == 0 else f"level {index} solution"
                 self._report(
                     state, "solver_failure", f"hierarchical QP level {index + 1}: {solution.status}; {fallback}"
                 )
                 return results or [np.zeros(nv)]
             # Inside the joint box to the letter (OSQP meets it only to its tolerance).
-            dq = np.clip(solution.x[:nv] if first else dq + N @ solution.x[:nv], lb, ub)
+            dq = np.clip(x[:nv] if first else dq + N @ x[:nv], lb, ub)
             results.append(dq / dt)
-            if n_slack:
+            if G_k is not None and h_k is not None:
                 kept_G.append(G_k)
                 kept_h.append(h_k + np.maximum(0.0, G_k @ dq - h_k))
             if tasks and index + 1 < len(self.levels):

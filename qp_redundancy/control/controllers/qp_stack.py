@@ -8,8 +8,8 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Annotated, Any, Generic, TypeVar
 
 import mink
-from mink.tasks.task import BaseTask
 import numpy as np
+from mink.tasks.task import BaseTask
 
 from ...errors import ConfigError
 from ..kinematics import Kinematics
@@ -97,7 +97,7 @@ class QpController(Controller[Q], Generic[Q]):
             check_backend(params.solver, params.solver_settings)
         except ConfigError as exc:
             raise ConfigError(source, join(key, exc.key), exc.expected) from None
-        return params  # type: ignore[no-any-return]
+        return params
 
     @classmethod
     def check_scene(cls, params: Q, scene: Scene, dt: float, source: str, key: str) -> None:
@@ -154,7 +154,7 @@ def stack_inequalities(
     active = [c for c in constraints if not c.inactive]
     if not active:
         return None, None
-    return np.vstack([c.G for c in active]), np.concatenate([c.h for c in active])
+    return np.vstack([c.G for c in active if c.G is not None]), np.concatenate([c.h for c in active if c.h is not None])
 
 
 @dataclass
@@ -182,7 +182,7 @@ class QpStack:
                 ObstacleDistanceLimit(kinematics, name, c.min_distance, c.detection_distance, c.gain)
                 for name in scene.obstacle_ids
             ]
-        trackers = [o for o in objectives.values() if isinstance(o, TracksReference)]
+        trackers: list[TracksReference] = [o for o in objectives.values() if isinstance(o, TracksReference)]
         return cls(kinematics, objectives, box, hard, trackers)
 
     @property
@@ -195,7 +195,7 @@ class QpStack:
         for tracker in self.trackers:
             tracker.set_reference(reference)
 
-    def split(self, names: list[str]) -> tuple[list[mink.Task], list[mink.Limit]]:
+    def split(self, names: list[str]) -> tuple[list[BaseTask], list[mink.Limit]]:
         """The soft tasks and the inequality objectives among ``names``."""
         chosen = [self.objectives[n] for n in names]
         return [o for o in chosen if isinstance(o, BaseTask)], [o for o in chosen if isinstance(o, mink.Limit)]

@@ -51,7 +51,7 @@ class WeightedQpController(QpController[WeightedQpParams]):
         G, h = stack_inequalities(self.limits, configuration, self.dt)
         lb, ub = stack.joint_box.bounds(configuration, self.dt)
         solution = self.backend.solve(H, -(w @ W), G, h, lb=lb, ub=ub)
-        if not solution.found:
+        if not solution.found or solution.x is None:
             self._report(state, "solver_failure", f"weighted QP: {solution.status}; zero velocity")
             return np.zeros(len(state.q))
-        return solution.x / self.dt
+        return np.asarray(solution.x / self.dt)

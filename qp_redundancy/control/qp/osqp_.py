@@ -11,6 +11,8 @@ problem's shape triggers a new setup.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import osqp
 import scipy.sparse as sp
@@ -78,13 +80,30 @@ def check_settings(settings: dict[str, object]) -> None:
 
 
 class OsqpBackend(QpBackend):
+    """OSQP with one persistent workspace and a fixed sparsity pattern (see the module).
+
+    Args:
+        settings: OSQP settings over :data:`DEFAULT_SETTINGS` (checked by :func:`check_settings`).
+    """
+
     def __init__(self, **settings: object):
         check_settings(settings)
         self.settings = {**DEFAULT_SETTINGS, **settings}
-        self._workspace = None  # the extension's solver object behind osqp.OSQP
+        self._workspace: Any = None  # the extension's solver object behind osqp.OSQP
         self._key: tuple[int, int, int, int, bool] | None = None
 
-    def solve(self, P, q, G=None, h=None, A=None, b=None, lb=None, ub=None, B=None) -> QpSolution:
+    def solve(
+        self,
+        P: np.ndarray,
+        q: np.ndarray,
+        G: np.ndarray | None = None,
+        h: np.ndarray | None = None,
+        A: np.ndarray | None = None,
+        b: np.ndarray | None = None,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
+        B: np.ndarray | None = None,
+    ) -> QpSolution:
         n = len(q)
         m_ineq = 0 if G is None else len(G)
         m_eq = 0 if A is None else len(A)
@@ -101,10 +120,10 @@ class OsqpBackend(QpBackend):
             u[:m_box] = _INFINITY if ub is None else np.minimum(ub, _INFINITY)
             if B is not None:
                 C[:m_box] = B
-        if m_ineq:
+        if G is not None and h is not None:
             C[m_box : m_box + m_ineq] = G
             np.minimum(h, _INFINITY, out=u[m_box : m_box + m_ineq])
-        if m_eq:
+        if A is not None and b is not None:
             C[m_box + m_ineq :] = A
             l[m_box + m_ineq :] = b
             u[m_box + m_ineq :] = b
@@ -147,7 +166,7 @@ class OsqpBackend(QpBackend):
         self._key = key
         self._workspace = None
 
-    def _setup(self, P, q, values) -> None:
+    def _setup(self, P: np.ndarray, q: np.ndarray, values: np.ndarray) -> None:
         n = len(q)
         rows, cols = self._triu
         P_csc = sp.csc_matrix(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import numpy as np
 import qpsolvers
@@ -11,22 +12,43 @@ from .base import QpBackend, QpSolution, checked
 
 
 class QpsolversBackend(QpBackend):
+    """A solver of qpsolvers by name, set up anew every call (no persistent state).
+
+    Args:
+        solver: the qpsolvers name (``daqp``, ``quadprog``, ...).
+        settings: passed to the solver unchanged.
+
+    Raises:
+        ValueError: the solver is not installed.
+    """
+
     def __init__(self, solver: str, **settings: object):
         if solver not in qpsolvers.available_solvers:
             raise ValueError(
                 f"QP solver '{solver}' is not installed; available: {', '.join(sorted(qpsolvers.available_solvers))}"
             )
         self.solver = solver
-        self.settings = settings
+        self.settings: dict[str, Any] = settings
 
-    def solve(self, P, q, G=None, h=None, A=None, b=None, lb=None, ub=None, B=None) -> QpSolution:
+    def solve(
+        self,
+        P: np.ndarray,
+        q: np.ndarray,
+        G: np.ndarray | None = None,
+        h: np.ndarray | None = None,
+        A: np.ndarray | None = None,
+        b: np.ndarray | None = None,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
+        B: np.ndarray | None = None,
+    ) -> QpSolution:
         if B is not None:  # two-sided rows become one-sided inequalities here
             upper = np.full(len(B), np.inf) if ub is None else ub
             lower = np.full(len(B), -np.inf) if lb is None else lb
             G = np.vstack([B, -B] + ([] if G is None else [G]))
             h = np.concatenate([upper, -lower] + ([] if h is None else [h]))
             lb = ub = None
-        if G is not None:
+        if G is not None and h is not None:
             finite = np.isfinite(h)  # not every backend accepts +inf bounds
             G, h = (G[finite], h[finite]) if finite.any() else (None, None)
         try:

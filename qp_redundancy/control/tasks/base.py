@@ -28,7 +28,7 @@ if TYPE_CHECKING:
 
 
 def unitless_gain(gain_per_second: float, dt: float) -> float:
-    """alpha = gain dt, the fraction of the error a task corrects in one tick.
+    """Alpha = gain dt, the fraction of the error a task corrects in one tick.
 
     Args:
         gain_per_second: the task gain (1/s).

@@ -50,7 +50,9 @@ class EndEffectorPositionTask(mink.FrameTask):
         step = dt * (
             reference.velocity + 0.5 * dt * reference.acceleration + self.feedback_gain * (reference.position - p)
         )
-        pose = self.transform_target_to_world.wxyz_xyz  # updated in place, wxyz then xyz
+        target = self.transform_target_to_world
+        assert target is not None  # set in __init__
+        pose = target.wxyz_xyz  # updated in place, wxyz then xyz
         mujoco.mju_mat2Quat(pose[:4], kinematics.data.site_xmat[kinematics.scene.ee_site_id])
         pose[4:] = p + step
 

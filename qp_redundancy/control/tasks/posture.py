@@ -37,7 +37,7 @@ class PostureTask(mink.PostureTask):
         self._weighted_jacobian = np.diag(self.cost)
 
     def compute_qp_residual(self, configuration: mink.Configuration) -> tuple[np.ndarray, np.ndarray, float]:
-        """mink's residual, computed directly for hinge/slide arms: (diag(c), -c alpha (q - q*), mu)."""
+        """Mink's residual, computed directly for hinge/slide arms: (diag(c), -c alpha (q - q*), mu)."""
         if not self._plain:
             return super().compute_qp_residual(configuration)
         assert self.target_q is not None

@@ -123,7 +123,7 @@ class Experiment:
         """The configuration as run, every default filled in, controllers with their type."""
         out = plain(self)
         out["controllers"] = {name: {"type": c.type, **plain(c.params)} for name, c in self.controllers.items()}
-        return out  # type: ignore[no-any-return]
+        return out
 
 
 def resolve_scene(scene: str, config_dir: Path) -> Path:
@@ -150,7 +150,8 @@ def _check_dynamic(experiment: Experiment, scene: Scene, source: str) -> None:
         raise ConfigError(
             source,
             "dt",
-            f"expected a multiple of the scene's timestep {model.opt.timestep} s for a dynamic run, got {experiment.dt}",
+            f"expected a multiple of the scene's timestep {model.opt.timestep} s for a dynamic run, "
+            f"got {experiment.dt}",
         )
 
 

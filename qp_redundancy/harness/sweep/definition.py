@@ -32,6 +32,8 @@ class Point:
 
 @dataclass
 class Study:
+    """A product of axes (grid and zipped groups) plus explicit points."""
+
     name: str
     axes: list[list[str]]  # each axis: one key, or the keys of a zipped group
     points: list[dict[str, Any]]
@@ -39,6 +41,8 @@ class Study:
 
 @dataclass
 class Sweep:
+    """A validated sweep file: its studies and every expanded point."""
+
     name: str
     source: str
     definition: dict[str, Any]

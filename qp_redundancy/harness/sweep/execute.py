@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .. import runner
 from ..config import Experiment
 from ..results.files import write_atomic
-from .. import runner
 from .definition import Sweep
 
 
@@ -28,6 +28,8 @@ def _run_point(experiment: Experiment) -> dict[str, Any]:
 
 @dataclass
 class SweepOutcome:
+    """What a sweep produced: metrics per point key, errors, how many came from the cache."""
+
     sweep: Sweep
     metrics: dict[str, dict[str, Any]] = field(default_factory=dict)  # point key -> controller -> metrics
     errors: dict[str, str] = field(default_factory=dict)
