@@ -43,7 +43,18 @@ class Scene:
 
     @classmethod
     def load(cls, path: str | Path) -> Scene:
-        """Compile ``path`` and collect the named geoms, the ``ee`` site and the ``init`` key."""
+        """Compile the MJCF at ``path`` and collect the named geoms, the ``ee`` site and the
+        ``init`` key.
+
+        Args:
+            path: an MJCF file (it may include others).
+
+        Returns:
+            The scene.
+
+        Raises:
+            SceneError: the file is missing, does not compile, or lacks the arm's named parts.
+        """
         path = Path(path)
         if not path.is_file():
             raise SceneError(f"scene file not found: {path}")

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from ..errors import InputError
 from .controllers.base import Controller
 from .kinematics import arm_obstacle_distances
 from .motion import Motion
@@ -86,10 +87,26 @@ def simulate(
     command that is not finite is replaced by zero velocity, a state that is not finite by the
     last finite one; each is reported and neither reaches the plant. Ctrl-C ends the run
     early with the ticks done (``interrupted``).
+
+    Args:
+        scene: the scene (its obstacles are moved in place by the motion laws).
+        controller: any registered controller; it is reset here.
+        trajectory: the reference the end effector follows.
+        dt: the control period (s).
+        q0: the start configuration (rad); default the scene's start pose.
+        velocity_limit: the joint speed (rad/s) the log is scored against.
+        motions: obstacle name -> motion law, for obstacles that move.
+        plant: ``kinematic`` or ``dynamic``.
+
+    Returns:
+        The per-tick log, with every event of the controller and the plant.
+
+    Raises:
+        InputError: ``q0`` of the wrong size or not finite.
     """
     q = (scene.q0 if q0 is None else np.asarray(q0, dtype=float)).copy()
     if q.shape != (scene.nv,) or not np.isfinite(q).all():
-        raise ValueError(f"q0 must hold {scene.nv} finite joint positions, got {q}")
+        raise InputError(f"q0 must hold {scene.nv} finite joint positions, got {q}")
     motions = motions or {}
     for name, motion in motions.items():
         scene.move_obstacle(name, motion.position(0.0))

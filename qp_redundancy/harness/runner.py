@@ -52,7 +52,16 @@ def build_trajectory(experiment: Experiment) -> LineTrajectory:
 
 
 def run_experiment(experiment: Experiment, progress: Callable[[str], None] | None = None) -> ExperimentResult:
-    """Simulate every controller of ``experiment``; Ctrl-C stops early with what is done."""
+    """Simulate every controller of ``experiment`` on a fresh scene each; Ctrl-C stops early
+    with what is done.
+
+    Args:
+        experiment: a validated experiment.
+        progress: called with one line before each controller runs.
+
+    Returns:
+        Metrics and logs per controller, ``interrupted`` when stopped early.
+    """
     result = ExperimentResult(experiment)
     trajectory = build_trajectory(experiment)
     try:

@@ -9,7 +9,10 @@ step).
 from __future__ import annotations
 
 import difflib
+import importlib
+import importlib.util
 import math
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any
@@ -108,6 +111,7 @@ class Experiment:
     overrides and the controllers."""
 
     name: str = "experiment"
+    plugins: list[str] = field(default_factory=list)
     scene: str = "scenes/xarm7_obstacles.xml"
     dt: Annotated[float, Gt(0)] = 0.01
     periods: Annotated[int, Ge(1)] = 10
@@ -136,6 +140,40 @@ def resolve_scene(scene: str, config_dir: Path) -> Path:
         if (root / path).is_file():
             return (root / path).resolve()
     return (Path.cwd() / path).resolve()
+
+
+def load_plugins(plugins: list[str], source: str, config_dir: Path) -> None:
+    """Import the modules an experiment names under ``plugins`` (a ``.py`` file relative to
+    the config's folder, or an importable module name), so that the task and controller types
+    they register are available to its controllers.
+
+    Raises:
+        ConfigError: a plugin that cannot be found or fails to import.
+    """
+    for i, plugin in enumerate(plugins):
+        key = f"plugins[{i}]"
+        try:
+            if plugin.endswith(".py"):
+                path = (config_dir / plugin).resolve()
+                name = f"qp_redundancy_plugin_{path.stem}_{abs(hash(str(path)))}"
+                if name in sys.modules:
+                    continue
+                spec = importlib.util.spec_from_file_location(name, path)
+                if spec is None or spec.loader is None or not path.is_file():
+                    raise ConfigError(source, key, f"plugin file not found: {path}")
+                module = importlib.util.module_from_spec(spec)
+                sys.modules[name] = module
+                try:
+                    spec.loader.exec_module(module)
+                except BaseException:
+                    del sys.modules[name]
+                    raise
+            else:
+                importlib.import_module(plugin)
+        except ConfigError:
+            raise
+        except Exception as exc:  # the plugin's own failure, reported as bad input
+            raise ConfigError(source, key, f"cannot import plugin {plugin!r}: {type(exc).__name__}: {exc}") from None
 
 
 def _check_dynamic(experiment: Experiment, scene: Scene, source: str) -> None:
@@ -191,6 +229,7 @@ def experiment_from_dict(raw: Any, source: str = "<dict>", config_dir: Path | No
             _check_motion(obstacle.motion, source, f"{where}.motion")
     if experiment.simulation == "dynamic":
         _check_dynamic(experiment, scene, source)
+    load_plugins(experiment.plugins, source, config_dir or Path.cwd())
     for name, body_ in controllers_raw.items():
         key = f"controllers.{name}"
         cls, params = parse_controller(body_, source, key)
