@@ -83,6 +83,11 @@ def _run(args: argparse.Namespace) -> int:
     from .harness.runner import default_out_dir, run_experiment, save_result
 
     experiment = load_experiment(args.config, args.overrides)
+    if args.render:
+        from .control.scene import Scene
+        from .harness.render import check_rendering
+
+        check_rendering(Scene.load(experiment.scene_path))
     out_dir = args.out or default_out_dir(experiment)
     progress = None if args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
     result = run_experiment(experiment, progress)

@@ -168,3 +168,16 @@ def test_unknown_osqp_setting_is_a_config_error(tmp_path, capsys) -> None:
     path = write(tmp_path, with_("controllers.qp.solver_settings", {"eps_abs": "tiny"}))
     assert main(["run", str(path)]) == 2
     assert "must be a non-negative number" in capsys.readouterr().err
+
+
+def test_a_dynamic_run_with_dt_off_the_timestep_is_refused_at_load(tmp_path) -> None:
+    from qp_redundancy.harness.config import load_experiment
+
+    path = tmp_path / "dyn.yaml"
+    path.write_text(
+        f"scene: {ROOT / 'scenes' / 'xarm7_obstacles.xml'}\nsimulation: dynamic\ndt: 0.005\n"
+        "controllers: {p: {type: pseudoinverse}}\n"
+    )
+    with pytest.raises(ConfigError) as caught:
+        load_experiment(path)
+    assert caught.value.key == "dt" and "multiple of the scene's timestep 0.002" in str(caught.value)

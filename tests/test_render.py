@@ -57,3 +57,20 @@ def test_replay_says_plainly_when_there_is_no_display(results, capsys, monkeypat
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert main(["replay", str(results)]) == 1
     assert "no display here" in capsys.readouterr().err
+
+
+def test_run_with_render_fails_before_simulating_when_no_gl_context(tmp_path, monkeypatch, capsys) -> None:
+    from qp_redundancy.cli import main
+    from qp_redundancy.harness import render, runner
+
+    def no_context(*args, **kwargs):
+        raise RenderError("no OpenGL backend for offscreen rendering (test)")
+
+    def never(*args, **kwargs):
+        raise AssertionError("simulated although rendering was impossible")
+
+    monkeypatch.setattr(render, "check_rendering", no_context)
+    monkeypatch.setattr(runner, "run_experiment", never)
+    assert main(["run", "compare", "--set", "periods=1", "--render", "--out", str(tmp_path / "o")]) == 1
+    assert "no OpenGL backend" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()

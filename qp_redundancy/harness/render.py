@@ -83,6 +83,12 @@ def load_recordings(results: Path, controllers: Sequence[str] | None = None) -> 
     return scene, recordings, config
 
 
+def check_rendering(scene: Scene) -> None:
+    """Raise RenderError now if no offscreen OpenGL context can be made, so that a run asked
+    to render fails before it simulates, not after."""
+    FrameRenderer(scene, 16, 16, (np.zeros(3), np.zeros(3))).renderer.close()
+
+
 def _camera() -> mujoco.MjvCamera:
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_FREE
