@@ -1,0 +1,16 @@
+"""Results on disk: files written atomically, tables, plots, the report."""
+
+from .files import atomic_path, read_timeseries, timeseries_csv, write_atomic, write_folder
+from .report import render_report, write_report
+from .run_folder import write_results
+
+__all__ = [
+    "atomic_path",
+    "read_timeseries",
+    "render_report",
+    "timeseries_csv",
+    "write_atomic",
+    "write_folder",
+    "write_report",
+    "write_results",
+]

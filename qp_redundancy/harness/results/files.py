@@ -1,0 +1,106 @@
+"""Files of a results folder: atomic writes, the staged folder swapped in whole, and the
+per-tick CSV (one writer, one reader, shared by reports and rendering)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from ...control.simulate import RunLog
+from ...errors import ResultsError
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(handle, "w") as stream:
+            stream.write(text)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+
+
+@contextmanager
+def atomic_path(path: Path) -> Iterator[Path]:
+    """A temporary path beside ``path`` to write to; renamed onto ``path`` on success, removed
+    on failure, so a reader never sees a half-written file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.stem}.partial{path.suffix}")
+    try:
+        yield temporary
+        os.replace(temporary, path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+
+
+def write_folder(out_dir: Path, fill: Callable[[Path], None]) -> None:
+    """Let ``fill`` write a folder's contents into a staging folder beside ``out_dir``, then
+    swap it in whole: a reader never sees half-written results."""
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    try:
+        fill(staging)
+        if out_dir.exists():
+            retired = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=out_dir.parent))
+            os.replace(out_dir, retired / "previous")
+            os.replace(staging, out_dir)
+            shutil.rmtree(retired, ignore_errors=True)
+        else:
+            os.replace(staging, out_dir)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+
+
+def timeseries_csv(log: RunLog) -> str:
+    """The per-tick records of a run as CSV text, one column per quantity (SI units)."""
+    scene = log.scene
+    arm = [scene.geom_name(g) for g in scene.arm_geom_ids]
+    header = ["t"] + [f"q{i+1}" for i in range(scene.nv)] + [f"qdot{i+1}" for i in range(scene.nv)]
+    header += [f"pd_{a}" for a in "xyz"] + [f"p_{a}" for a in "xyz"]
+    header += [f"dist_{g}_{o}" for o in scene.obstacle_ids for g in arm]
+    header += [f"margin{i+1}" for i in range(scene.nv)] + ["compute_us"]
+    header += [f"pos_{o}_{a}" for o in scene.obstacle_ids for a in "xyz"]
+    distances = log.distances.transpose(0, 2, 1).reshape(log.ticks, -1)  # obstacle-major
+    table = np.column_stack([log.time, log.q, log.qdot, log.desired, log.actual, distances, log.limit_margin,
+                             log.compute_us, log.obstacle_positions.reshape(log.ticks, -1)])
+    buffer = io.StringIO()
+    writer = csv.writer(buffer)
+    writer.writerow(header)
+    writer.writerows([[f"{v:.9g}" for v in row] for row in table])
+    return buffer.getvalue()
+
+
+
+def read_timeseries(path: Path) -> dict[str, np.ndarray]:
+    """The columns of a CSV written by :func:`timeseries_csv`, by header name.
+
+    Raises:
+        ResultsError: the file is missing, empty or not numeric.
+    """
+    try:
+        with Path(path).open() as stream:
+            rows = list(csv.reader(stream))
+        header, values = rows[0], np.array(rows[1:], dtype=float)
+    except (OSError, IndexError, ValueError) as exc:
+        raise ResultsError(f"{path}: not a readable time series ({type(exc).__name__})") from None
+    if values.ndim != 2 or values.shape[0] == 0 or values.shape[1] != len(header):
+        raise ResultsError(f"{path}: the time series holds no complete rows")
+    return {name: values[:, i] for i, name in enumerate(header)}

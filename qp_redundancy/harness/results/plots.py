@@ -1,0 +1,101 @@
+"""Plots of a run: every controller overlaid."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from ...control.simulate import RunLog
+from .files import atomic_path
+
+
+def plot_runs(logs: dict[str, RunLog], out_dir: Path) -> list[Path]:
+    """ee_error.png, clearance.png, joints.png: every controller overlaid."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    for name, log in logs.items():
+        for axis, ax in enumerate(axes):
+            ax.plot(log.time, log.error[:, axis] * 1e3, label=name, lw=0.9)
+    for ax, label in zip(axes, "xyz"):
+        ax.set_ylabel(f"e_{label} (mm)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, ncol=2)
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle("End-effector error p_d - p")
+    paths.append(save_figure(fig, out_dir / "ee_error.png"))
+
+    first = next(iter(logs.values()))
+    obstacles = list(first.scene.obstacle_ids)
+    fig, axes = plt.subplots(len(obstacles), 1, figsize=(10, 2.5 * len(obstacles) + 1), sharex=True, squeeze=False)
+    for name, log in logs.items():
+        for j, ax in enumerate(axes[:, 0]):
+            ax.plot(log.time, log.distances[:, :, j].min(axis=1) * 1e2, label=name, lw=0.9)
+    for j, ax in enumerate(axes[:, 0]):
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_ylabel(f"{obstacles[j]} (cm)")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8, ncol=2)
+    axes[-1, 0].set_xlabel("t (s)")
+    fig.suptitle("Minimum arm clearance per obstacle")
+    paths.append(save_figure(fig, out_dir / "clearance.png"))
+
+    fig, axes = plt.subplots(4, 2, figsize=(11, 9), sharex=True)
+    lower, upper = first.scene.joint_lower, first.scene.joint_upper
+    for i, ax in enumerate(axes.flat[:7]):
+        for name, log in logs.items():
+            ax.plot(log.time, log.q[:, i], label=name, lw=0.9)
+        ax.axhline(lower[i], color="k", ls="--", lw=0.8)
+        ax.axhline(upper[i], color="k", ls="--", lw=0.8)
+        ax.set_ylabel(f"q{i + 1} (rad)")
+        ax.grid(alpha=0.3)
+    axes.flat[7].axis("off")
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle("Joint positions and their limits (dashed)")
+    paths.append(save_figure(fig, out_dir / "joints.png"))
+    return paths
+
+
+def plot_periods(results: dict[str, dict[str, Any]], out_dir: Path) -> Path | None:
+    """periods.png: per full cycle, the largest error and the smallest clearance."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not any(m.get("per_period") for m in results.values()):
+        return None
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    for name, metrics in results.items():
+        rows = metrics.get("per_period", [])
+        periods = [r["period"] for r in rows]
+        top.plot(periods, [r["ee_error_max_m"] * 1e3 for r in rows], ".-", label=name, lw=0.9)
+        bottom.plot(periods, [r["min_clearance_m"] * 1e2 for r in rows], ".-", label=name, lw=0.9)
+    top.set_ylabel("max EE error (mm)")
+    top.set_yscale("log")
+    bottom.set_ylabel("min clearance (cm)")
+    bottom.axhline(0.0, color="k", lw=0.8)
+    bottom.set_xlabel("period")
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
+    top.legend(fontsize=8, ncol=2)
+    fig.suptitle("Per period: largest tracking error and smallest clearance")
+    return save_figure(fig, out_dir / "periods.png")
+
+
+def save_figure(fig: Any, path: Path) -> Path:
+    """Lay out, write (to a temporary file, then renamed) and close a figure."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    fig.tight_layout()
+    with atomic_path(path) as temporary:
+        fig.savefig(temporary, dpi=110)
+    plt.close(fig)
+    return path
+
+
