@@ -32,8 +32,6 @@ def write_atomic(path: Path, text: str) -> None:
         raise
 
 
-
-
 @contextmanager
 def atomic_path(path: Path) -> Iterator[Path]:
     """A temporary path beside ``path`` to write to; renamed onto ``path`` on success, removed
@@ -73,20 +71,30 @@ def timeseries_csv(log: RunLog) -> str:
     """The per-tick records of a run as CSV text, one column per quantity (SI units)."""
     scene = log.scene
     arm = [scene.geom_name(g) for g in scene.arm_geom_ids]
-    header = ["t"] + [f"q{i+1}" for i in range(scene.nv)] + [f"qdot{i+1}" for i in range(scene.nv)]
+    header = ["t"] + [f"q{i + 1}" for i in range(scene.nv)] + [f"qdot{i + 1}" for i in range(scene.nv)]
     header += [f"pd_{a}" for a in "xyz"] + [f"p_{a}" for a in "xyz"]
     header += [f"dist_{g}_{o}" for o in scene.obstacle_ids for g in arm]
-    header += [f"margin{i+1}" for i in range(scene.nv)] + ["compute_us"]
+    header += [f"margin{i + 1}" for i in range(scene.nv)] + ["compute_us"]
     header += [f"pos_{o}_{a}" for o in scene.obstacle_ids for a in "xyz"]
     distances = log.distances.transpose(0, 2, 1).reshape(log.ticks, -1)  # obstacle-major
-    table = np.column_stack([log.time, log.q, log.qdot, log.desired, log.actual, distances, log.limit_margin,
-                             log.compute_us, log.obstacle_positions.reshape(log.ticks, -1)])
+    table = np.column_stack(
+        [
+            log.time,
+            log.q,
+            log.qdot,
+            log.desired,
+            log.actual,
+            distances,
+            log.limit_margin,
+            log.compute_us,
+            log.obstacle_positions.reshape(log.ticks, -1),
+        ]
+    )
     buffer = io.StringIO()
     writer = csv.writer(buffer)
     writer.writerow(header)
     writer.writerows([[f"{v:.9g}" for v in row] for row in table])
     return buffer.getvalue()
-
 
 
 def read_timeseries(path: Path) -> dict[str, np.ndarray]:

@@ -97,5 +97,3 @@ def save_figure(fig: Any, path: Path) -> Path:
         fig.savefig(temporary, dpi=110)
     plt.close(fig)
     return path
-
-

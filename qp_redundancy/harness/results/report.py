@@ -22,8 +22,10 @@ PLOTS = ("ee_error.png", "clearance.png", "joints.png", "periods.png")
 
 
 def environment_lines() -> list[str]:
-    lines = [f"- Python {sys.version.split()[0]} ({platform.python_implementation()})",
-             f"- {platform.platform()}, {platform.machine()}, {os.cpu_count()} CPU(s)"]
+    lines = [
+        f"- Python {sys.version.split()[0]} ({platform.python_implementation()})",
+        f"- {platform.platform()}, {platform.machine()}, {os.cpu_count()} CPU(s)",
+    ]
     for package in PACKAGES:
         try:
             lines.append(f"- {package} {metadata.version(package)}")
@@ -42,8 +44,15 @@ def _run_sections(folder: Path) -> list[str]:
         parts += ["## Where the task was not met", "", "```", *events, "```", ""]
     table = per_period_table(results)
     if table:
-        parts += ["## Per period", "", "Largest end-effector error and smallest clearance of each full PB -> PA -> PB cycle "
-                  "(all periods in `per_period.csv`).", "", table, ""]
+        parts += [
+            "## Per period",
+            "",
+            "Largest end-effector error and smallest clearance of each full PB -> PA -> PB cycle "
+            "(all periods in `per_period.csv`).",
+            "",
+            table,
+            "",
+        ]
     parts += ["## Plots", ""] + [f"![{p}]({p})" for p in PLOTS if (folder / p).exists()] + [""]
     parts += ["## Configuration", "", "```yaml", yaml.safe_dump(document["config"], sort_keys=False).strip(), "```", ""]
     return parts
@@ -54,8 +63,22 @@ def _sweep_sections(folder: Path) -> list[str]:
     parts = [(folder / "sweep.md").read_text().strip(), ""]
     plots = sorted(p.name for p in folder.glob("sweep_*.png"))
     parts += ["## Plots", ""] + [f"![{p}]({p})" for p in plots] + [""]
-    parts += ["## Sweep definition", "", "```yaml", yaml.safe_dump(document["sweep"], sort_keys=False).strip(), "```", ""]
-    parts += ["## Base configuration", "", "```yaml", yaml.safe_dump(document["base"], sort_keys=False).strip(), "```", ""]
+    parts += [
+        "## Sweep definition",
+        "",
+        "```yaml",
+        yaml.safe_dump(document["sweep"], sort_keys=False).strip(),
+        "```",
+        "",
+    ]
+    parts += [
+        "## Base configuration",
+        "",
+        "```yaml",
+        yaml.safe_dump(document["base"], sort_keys=False).strip(),
+        "```",
+        "",
+    ]
     return parts
 
 

@@ -14,8 +14,12 @@ from .tables import per_period_csv, summary_markdown
 
 
 def write_results(
-    out_dir: Path, title: str, config: dict[str, Any], results: dict[str, dict[str, Any]],
-    logs: dict[str, RunLog], partial: bool = False,
+    out_dir: Path,
+    title: str,
+    config: dict[str, Any],
+    results: dict[str, dict[str, Any]],
+    logs: dict[str, RunLog],
+    partial: bool = False,
 ) -> str:
     """Write everything into a temporary folder beside ``out_dir``, then swap it in, so that a
     reader never sees half-written results. Returns the summary text."""

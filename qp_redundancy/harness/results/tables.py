@@ -89,7 +89,11 @@ def summary_markdown(title: str, results: dict[str, dict[str, Any]], logs: dict[
         lines = arrival_lines(name, log)
         if len(lines) > 2 * ARRIVALS_SHOWN:
             half = ARRIVALS_SHOWN
-            lines = lines[:half] + [f"{name}: ... {len(lines) - 2 * half} more arrivals (timeseries_{name}.csv) ..."] + lines[-half:]
+            lines = (
+                lines[:half]
+                + [f"{name}: ... {len(lines) - 2 * half} more arrivals (timeseries_{name}.csv) ..."]
+                + lines[-half:]
+            )
         parts += lines
     parts += ["```", ""]
     return "\n".join(parts)
@@ -125,5 +129,3 @@ def per_period_csv(results: dict[str, dict[str, Any]]) -> str:
         for row in metrics.get("per_period", []):
             writer.writerow([name, row["period"], f"{row['ee_error_max_m']:.9g}", f"{row['min_clearance_m']:.9g}"])
     return buffer.getvalue()
-
-
