@@ -1,4 +1,4 @@
-"""The MuJoCo scene: arm model, named collision geoms and the obstacles, moved per config."""
+"""The MuJoCo scene: the robot's model, its collision geoms and the obstacles, moved per config."""
 
 from __future__ import annotations
 
@@ -11,25 +11,35 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import SceneError
-
-ARM_GEOM_PREFIX = "arm_"
-OBSTACLE_GEOM_PREFIX = "obstacle_"
-EE_SITE = "ee"
-INIT_KEYFRAME = "init"
-JOINT_NAMES = tuple(f"joint{i}" for i in range(1, 8))
-
+from .robot import (
+    ObstacleSpec,
+    RobotSpec,
+    add_end_effector_site,
+    add_obstacle,
+    check_obstacle_geom,
+    collision_geoms,
+    declarations,
+    declared_obstacles,
+    end_effector_site,
+    robot_joints,
+    start_pose,
+)
 
 @dataclass
 class Scene:
-    """A compiled MJCF model with the handles every controller and the loop share.
+    """A compiled model with the handles every controller and the loop share.
 
     Attributes:
         model: the compiled MuJoCo model (obstacle geoms may be moved in it).
-        path: the MJCF file it was compiled from.
-        arm_geom_ids: ids of the arm's collision geoms (names starting with ``arm_``).
-        obstacle_ids: obstacle name -> geom id (names starting with ``obstacle_``).
-        ee_site_id: id of the end-effector site ``ee``.
-        q0: the ``init`` keyframe's joint positions.
+        path: the MJCF or URDF file it was compiled from.
+        arm_geom_ids: ids of the arm's collision geoms (model order).
+        obstacle_ids: obstacle name -> geom id.
+        ee_site_id: id of the end-effector site.
+        q0: the start pose (rad).
+        obstacle_labels: obstacle name -> short label (``red`` for ``obstacle_red`` when the
+            model declares ``obstacle_*``; the name itself otherwise), for default task names
+            and tables.
+        velocity_limits: per-joint speed limits (rad/s) the robot block gives, or None.
     """
 
     model: mujoco.MjModel
@@ -40,82 +50,130 @@ class Scene:
     q0: np.ndarray
     version: int = 0  # bumped whenever an obstacle moves or changes size
     obstacle_velocities: dict[str, np.ndarray] = field(default_factory=dict)  # m/s, world frame, 0 if absent
+    obstacle_labels: dict[str, str] = field(default_factory=dict)
+    velocity_limits: np.ndarray | None = None
 
     @classmethod
-    def load(cls, path: str | Path) -> Scene:
-        """Compile the MJCF at ``path`` and collect the named geoms, the ``ee`` site and the
-        ``init`` key.
+    def load(
+        cls,
+        path: str | Path,
+        robot: RobotSpec | None = None,
+        obstacles: Mapping[str, ObstacleSpec] | None = None,
+        path_start: ArrayLike | None = None,
+    ) -> Scene:
+        """Compile ``path`` (MJCF or URDF) with the obstacles that have a ``shape`` added, and
+        resolve the robot (see :mod:`qp_redundancy.control.robot`).
 
         Args:
-            path: an MJCF file (it may include others).
+            path: the model file.
+            robot: what the configuration says of the robot (default: the model's own
+                declarations and the generic defaults).
+            obstacles: obstacles by name: new shapes, existing geoms, or overrides.
+            path_start: the path's first point (m), for a start pose found by IK.
 
         Returns:
             The scene.
 
         Raises:
-            SceneError: the file is missing, does not compile, or lacks the arm's named parts.
+            SceneError: a missing file, a compile error, or a robot the model cannot serve.
         """
         path = Path(path)
         if not path.is_file():
             raise SceneError(f"scene file not found: {path}")
+        obstacles = dict(obstacles or {})
+        end_effector = robot.end_effector if robot is not None else None
+        shaped = {n: o for n, o in obstacles.items() if o.shape is not None}
         try:
-            model = mujoco.MjModel.from_xml_path(str(path))
+            if shaped or (end_effector is not None and end_effector.body is not None):
+                spec = mujoco.MjSpec.from_file(str(path))
+                if end_effector is not None and end_effector.body is not None:
+                    add_end_effector_site(spec, end_effector)
+                for name, obstacle in shaped.items():
+                    add_obstacle(spec, name, obstacle)
+                model = spec.compile()
+            else:
+                model = mujoco.MjModel.from_xml_path(str(path))
         except ValueError as exc:  # MuJoCo reports XML and compile errors as ValueError.
             reason = " ".join(str(exc).split()) or "invalid MJCF"
             raise SceneError(f"cannot compile scene {path}: {reason}") from None
-        return cls.from_model(model, path)
+        return cls.from_model(model, path, robot, obstacles, path_start)
 
     @classmethod
     def with_extra_cylinders(
         cls, path: str | Path, positions: Sequence[Sequence[float]], radius: float = 0.05, half_height: float = 0.4
     ) -> Scene:
-        """The scene of ``path`` with vertical cylinders ``obstacle_extra_<k>`` added at
-        ``positions`` (centres, world frame), e.g. for scaling studies."""
-        spec = mujoco.MjSpec.from_file(str(path))
-        for k, pos in enumerate(positions):
-            geom = spec.worldbody.add_geom()
-            geom.name = f"{OBSTACLE_GEOM_PREFIX}extra_{k}"
-            geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
-            geom.size = [radius, half_height, 0.0]
-            geom.pos = list(pos)
-            geom.contype, geom.conaffinity = 2, 1
-            geom.rgba = [0.5, 0.5, 0.5, 1.0]
-        return cls.from_model(spec.compile(), Path(path))
+        """The scene of ``path`` with vertical cylinders ``extra_<k>`` added at ``positions``
+        (centres, world frame), e.g. for scaling studies."""
+        extra = {
+            f"extra_{k}": ObstacleSpec(shape="cylinder", pos=list(pos), radius=radius, half_height=half_height)
+            for k, pos in enumerate(positions)
+        }
+        return cls.load(path, obstacles=extra)
 
     @classmethod
-    def from_model(cls, model: mujoco.MjModel, path: Path) -> Scene:
-        """Collect the named geoms, the ``ee`` site and the ``init`` key of a compiled model."""
-        names = [model.geom(i).name for i in range(model.ngeom)]
-        arm = np.array([i for i, n in enumerate(names) if n.startswith(ARM_GEOM_PREFIX)], dtype=int)
-        obstacles = {n: i for i, n in enumerate(names) if n.startswith(OBSTACLE_GEOM_PREFIX)}
-        if arm.size == 0:
-            raise SceneError(f"scene {path} has no arm collision geoms (names '{ARM_GEOM_PREFIX}*')")
-        primitive = {
-            int(t)
-            for t in (
-                mujoco.mjtGeom.mjGEOM_SPHERE,
-                mujoco.mjtGeom.mjGEOM_CAPSULE,
-                mujoco.mjtGeom.mjGEOM_CYLINDER,
-                mujoco.mjtGeom.mjGEOM_BOX,
-                mujoco.mjtGeom.mjGEOM_ELLIPSOID,
-            )
-        }
-        for name, gid in obstacles.items():
-            if model.geom_bodyid[gid] != 0:
-                raise SceneError(f"scene {path}: obstacle geom '{name}' must belong to the worldbody")
-            if int(model.geom_type[gid]) not in primitive:
+    def from_model(
+        cls,
+        model: mujoco.MjModel,
+        path: Path,
+        robot: RobotSpec | None = None,
+        obstacles: Mapping[str, ObstacleSpec] | None = None,
+        path_start: ArrayLike | None = None,
+    ) -> Scene:
+        """Resolve the robot's joints, end effector, collision geoms, start pose and the
+        obstacles in a compiled model."""
+        robot = robot or RobotSpec(model=str(path))
+        declared = declarations(model)
+        try:
+            joints = robot_joints(model, robot.joints)
+            arm = np.array(collision_geoms(model, robot.collision_geoms, joints, declared), dtype=int)
+            found = declared_obstacles(model, declared)
+            for name, obstacle in (obstacles or {}).items():
+                if obstacle.shape is not None:
+                    found[name] = (mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name), name)
+                elif obstacle.geom is not None:
+                    gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, obstacle.geom)
+                    if gid < 0:
+                        raise SceneError(f"obstacles.{name}.geom: the model has no geom '{obstacle.geom}'")
+                    found[name] = (gid, name)
+            for name, (gid, _) in found.items():
+                check_obstacle_geom(model, name, gid)
+            arm = np.array([g for g in arm if g not in {gid for gid, _ in found.values()}], dtype=int)
+            if arm.size == 0:
+                raise SceneError("the robot has no collision geoms (set robot.collision_geoms)")
+            site = end_effector_site(model, robot.end_effector, declared)
+            velocity_limits = None
+            if robot.velocity_limits is not None:
+                if len(robot.velocity_limits) != model.nv:
+                    raise SceneError(f"robot.velocity_limits: expected {model.nv} values (rad/s), got {len(robot.velocity_limits)}")
+                velocity_limits = np.asarray(robot.velocity_limits, dtype=float)
+            q0 = start_pose(model, robot.start, declared, site, path_start)
+        except SceneError as exc:
+            raise SceneError(f"scene {path}: {exc}") from None
+        obstacle_ids = {name: gid for name, (gid, _) in found.items()}
+        labels = {name: label for name, (_, label) in found.items()}
+        return cls(model, path, arm, obstacle_ids, site, q0, obstacle_labels=labels, velocity_limits=velocity_limits)
+
+    def check_start(self) -> None:
+        """Raise SceneError if the start pose is outside a joint range or the arm touches an
+        obstacle there (obstacles where they are now)."""
+        model = self.model
+        for j in range(model.njnt):
+            lo, hi = model.jnt_range[j]
+            if model.jnt_limited[j] and not lo <= self.q0[j] <= hi:
                 raise SceneError(
-                    f"scene {path}: obstacle geom '{name}' must be a sphere, capsule, cylinder, box or ellipsoid"
+                    f"start pose outside the joint ranges: {model.joint(j).name} = {self.q0[j]:.4f} not in [{lo}, {hi}]"
                 )
-        ee = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, EE_SITE)
-        if ee < 0:
-            raise SceneError(f"scene {path} has no site named '{EE_SITE}'")
-        for joint in JOINT_NAMES:
-            if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint) < 0:
-                raise SceneError(f"scene {path} has no joint named '{joint}'")
-        key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, INIT_KEYFRAME)
-        q0 = model.key_qpos[key].copy() if key >= 0 else model.qpos0.copy()
-        return cls(model, path, arm, obstacles, ee, q0)
+        data = mujoco.MjData(model)
+        data.qpos[:] = self.q0
+        mujoco.mj_kinematics(model, data)
+        fromto = np.empty(6)
+        for name, obstacle in self.obstacle_ids.items():
+            for geom in self.arm_geom_ids:
+                distance = mujoco.mj_geomDistance(model, data, int(geom), obstacle, 0.01, fromto)
+                if distance < 0.0:
+                    raise SceneError(
+                        f"start pose in collision: {self.geom_name(geom)} is {-distance * 100:.2f} cm inside {name}"
+                    )
 
     @property
     def nv(self) -> int:
@@ -161,6 +219,10 @@ class Scene:
         """Apply ``{name: {"pos": [...], "radius": r}}`` overrides from a config."""
         for name, spec in overrides.items():
             self.move_obstacle(name, spec.get("pos"), spec.get("radius"))  # type: ignore[arg-type]
+
+    def joint_name(self, index: int) -> str:
+        """Name of joint ``index`` (``joint<index + 1>`` if it has none)."""
+        return self.model.joint(int(index)).name or f"joint{index + 1}"
 
     def geom_name(self, geom_id: int) -> str:
         return self.model.geom(int(geom_id)).name

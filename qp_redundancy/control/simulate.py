@@ -15,7 +15,7 @@ from .motion import Motion
 from .plant import PLANTS
 from .scene import Scene
 from .state import Event, Reference, State
-from .trajectory import LineTrajectory
+from .paths import Trajectory
 
 # Distances are recorded in full up to this range (m); farther pairs are logged as it.
 RECORD_RANGE = 5.0
@@ -26,7 +26,7 @@ class RunLog:
     """Per-tick records of one closed-loop run (row k = tick k, time k dt)."""
 
     scene: Scene
-    trajectory: LineTrajectory
+    trajectory: Trajectory
     dt: float
     time: np.ndarray
     q: np.ndarray
@@ -36,7 +36,7 @@ class RunLog:
     distances: np.ndarray  # (ticks, arm geoms, obstacles), signed
     limit_margin: np.ndarray  # (ticks, joints): min(q - q_min, q_max - q)
     compute_us: np.ndarray
-    velocity_limit: float
+    velocity_limit: float | np.ndarray  # rad/s, one for all joints or one per joint
     events: list[Event] = field(default_factory=list)
     obstacle_positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))  # (ticks, obstacles, 3)
     interrupted: bool = False  # stopped early (Ctrl-C); the arrays hold the ticks done
@@ -69,14 +69,14 @@ class RunLog:
 def simulate(
     scene: Scene,
     controller: Controller,
-    trajectory: LineTrajectory,
+    trajectory: Trajectory,
     dt: float,
     q0: np.ndarray | None = None,
-    velocity_limit: float = np.pi,
+    velocity_limit: float | np.ndarray = np.pi,
     motions: dict[str, Motion] | None = None,
     plant: str = "kinematic",
 ) -> RunLog:
-    """Run ``controller`` from ``q0`` (default: the scene's ``init`` key) for the whole
+    """Run ``controller`` from ``q0`` (default: the scene's start pose) for the whole
     trajectory. Each tick: move the obstacles that have a motion law, measure the plant's
     state, ask the controller for qdot, apply it to the plant (``kinematic``: q <- q + qdot dt,
     the reference report's simulation; ``dynamic``: MuJoCo physics through position servos).

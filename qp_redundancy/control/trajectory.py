@@ -10,11 +10,15 @@ from numpy.typing import ArrayLike
 
 @dataclass(frozen=True)
 class Sample:
-    """Desired end-effector position, velocity and acceleration at one instant."""
+    """Desired end-effector position (m), velocity (m/s) and acceleration (m/s^2) at one
+    instant; on paths that give one, the orientation (unit quaternion w, x, y, z) and the
+    angular velocity (rad/s, world frame)."""
 
     position: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
+    orientation: np.ndarray | None = None
+    angular_velocity: np.ndarray | None = None
 
 
 def quintic_coefficients(
@@ -145,6 +149,18 @@ class LineTrajectory:
     def period_end_times(self) -> list[float]:
         """End time of each full PB -> PA -> PB cycle."""
         return [(1 + 2 * k) * self.leg_time for k in range(1, (self.legs - 1) // 2 + 1)]
+
+    def period_bounds(self) -> list[tuple[float, float]]:
+        """(start, end) times of each full PB -> PA -> PB cycle."""
+        return [(end - 2 * self.leg_time, end) for end in self.period_end_times()]
+
+    @property
+    def arrivals_at(self) -> str:
+        return "PA/PB"
+
+    def polyline(self, per_leg: int = 2) -> np.ndarray:
+        """The segment's end points (m), for drawing it."""
+        return np.array([self.pa, self.pb])
 
     def __call__(self, t: float) -> Sample:
         leg = int(np.clip(np.floor(t / self.leg_time), 0, self.legs - 1))

@@ -147,7 +147,7 @@ def scaling_run(experiment: Experiment, params: WeightedQpParams, ticks: int) ->
         scaled = copy.deepcopy(params)
         template = scaled.tasks.get("avoid_red", ObstacleDistanceSpec(obstacle="obstacle_red"))
         for name in scene.obstacle_ids:
-            if name.startswith("obstacle_extra_"):
+            if name.startswith("extra_"):
                 scaled.tasks[f"avoid_{name}"] = ObstacleDistanceSpec(**{**vars(template), "obstacle": name})
         controller = WeightedQpController(experiment.dt, scaled)
         controller.reset(scene, scene.q0.copy())

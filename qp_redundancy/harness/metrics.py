@@ -26,8 +26,15 @@ def arrival_ticks(log: RunLog) -> list[tuple[int, str]]:
 
 
 def tick_series(log: RunLog) -> tuple[np.ndarray, np.ndarray]:
-    """Per tick: the end-effector error |p_d - p| and the smallest arm-obstacle distance."""
-    return np.linalg.norm(log.error, axis=1), log.distances.reshape(log.ticks, -1).min(axis=1)
+    """Per tick: the end-effector error |p_d - p| and the smallest arm-obstacle distance
+    (+inf in a scene without obstacles)."""
+    distances = log.distances.reshape(log.ticks, -1)
+    clearance = distances.min(axis=1) if distances.shape[1] else np.full(log.ticks, np.inf)
+    return np.linalg.norm(log.error, axis=1), clearance
+
+
+def has_obstacles(log: RunLog) -> bool:
+    return bool(log.scene.obstacle_ids)
 
 
 TASK_FAILURE_KINDS = ("tracking_lost", "collision", "joint_limit", "joint_speed")
@@ -42,12 +49,12 @@ def failure_masks(log: RunLog) -> dict[str, np.ndarray]:
         "tracking_lost": error > ERROR_THRESHOLD_M,
         "collision": clearance < 0.0,
         "joint_limit": log.limit_margin.min(axis=1) < -LIMIT_TOLERANCE_RAD,
-        "joint_speed": np.abs(log.qdot).max(axis=1) > log.velocity_limit + VELOCITY_TOLERANCE_RAD_S,
+        "joint_speed": (np.abs(log.qdot) > log.velocity_limit + VELOCITY_TOLERANCE_RAD_S).any(axis=1),
     }
 
 
 def periods_completed(log: RunLog, masks: dict[str, np.ndarray] | None = None) -> int:
-    """Full PB -> PA -> PB cycles that end before the first tick at which the task fails."""
+    """Full periods (PB -> PA -> PB cycles on the line) that end before the first tick at which the task fails."""
     failed = np.flatnonzero(np.logical_or.reduce(list((masks or failure_masks(log)).values())))
     first_failure = failed[0] * log.dt if failed.size else np.inf
     ends = [t for t in log.trajectory.period_end_times() if t <= log.time[-1] + 1e-9]
@@ -55,21 +62,19 @@ def periods_completed(log: RunLog, masks: dict[str, np.ndarray] | None = None) -
 
 
 def per_period(log: RunLog) -> list[dict[str, float]]:
-    """For every full PB -> PA -> PB cycle k: its largest end-effector error and its smallest
-    clearance (ticks from the cycle's start to its end)."""
+    """For every full period k of the path (a PB -> PA -> PB cycle on the line): its largest
+    end-effector error and, with obstacles, its smallest clearance (ticks from the period's
+    start to its end)."""
     error, clearance = tick_series(log)
     rows = []
-    for k, end in enumerate(log.trajectory.period_end_times(), start=1):
-        first, last = int(round((end - 2 * log.trajectory.leg_time) / log.dt)), int(round(end / log.dt))
+    for k, (start, end) in enumerate(log.trajectory.period_bounds(), start=1):
+        first, last = int(round(start / log.dt)), int(round(end / log.dt))
         if last >= log.ticks:
             break
-        rows.append(
-            {
-                "period": k,
-                "ee_error_max_m": float(error[first : last + 1].max()),
-                "min_clearance_m": float(clearance[first : last + 1].min()),
-            }
-        )
+        row = {"period": k, "ee_error_max_m": float(error[first : last + 1].max())}
+        if has_obstacles(log):
+            row["min_clearance_m"] = float(clearance[first : last + 1].min())
+        rows.append(row)
     return rows
 
 
@@ -112,12 +117,13 @@ def task_failures(log: RunLog, masks: dict[str, np.ndarray] | None = None) -> li
 
     def joint_limit(tick: int) -> str:
         joint = int(np.argmin(log.limit_margin[tick]))
-        return f"joint{joint + 1} beyond its range by {-log.limit_margin[tick, joint]:.4f} rad"
+        return f"{log.scene.joint_name(joint)} beyond its range by {-log.limit_margin[tick, joint]:.4f} rad"
 
     def joint_speed(tick: int) -> str:
-        speed = np.abs(log.qdot[tick])
-        joint = int(np.argmax(speed))
-        return f"joint{joint + 1} at {speed[joint]:.3f} rad/s > {log.velocity_limit:.3f} rad/s"
+        excess = np.abs(log.qdot[tick]) - log.velocity_limit
+        joint = int(np.argmax(excess))
+        limit = float(np.broadcast_to(log.velocity_limit, excess.shape)[joint])
+        return f"{log.scene.joint_name(joint)} at {abs(log.qdot[tick, joint]):.3f} rad/s > {limit:.3f} rad/s"
 
     for kind, detail in (
         ("tracking_lost", tracking),
@@ -132,18 +138,24 @@ def task_failures(log: RunLog, masks: dict[str, np.ndarray] | None = None) -> li
 def compute_metrics(log: RunLog) -> dict[str, Any]:
     """The figures of one run, as plain JSON-ready values."""
     error, _ = tick_series(log)
-    obstacles = list(log.scene.obstacle_ids)
-    by_obstacle = log.distances.min(axis=(0, 1))
     arrivals = arrival_ticks(log)
     periods = per_period(log)
     masks = failure_masks(log)
     failures = task_failures(log, masks)
+    clearance: dict[str, Any] = {}
+    if has_obstacles(log):  # without obstacles there is no clearance to report
+        by_obstacle = log.distances.min(axis=(0, 1))
+        clearance = {
+            "min_clearance_m": float(log.distances.min()),
+            "min_clearance_by_obstacle_m": {name: float(d) for name, d in zip(log.scene.obstacle_ids, by_obstacle)},
+            "obstacle_labels": dict(log.scene.obstacle_labels),
+        }
     return {
         "ee_error_max_m": float(error.max()),
         "ee_error_rms_m": float(np.sqrt(np.mean(error**2))),
         "endpoint_errors_m": [float(error[tick]) for tick, _ in arrivals],
-        "min_clearance_m": float(log.distances.min()),
-        "min_clearance_by_obstacle_m": {name: float(d) for name, d in zip(obstacles, by_obstacle)},
+        "arrivals_at": log.trajectory.arrivals_at,
+        **clearance,
         "joint_limit_violations": int(masks["joint_limit"].sum()),
         "joint_velocity_violations": int(masks["joint_speed"].sum()),
         "min_joint_limit_margin_rad": float(log.limit_margin.min()),
@@ -155,7 +167,11 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
         "periods_completed": periods_completed(log, masks),
         "ticks": log.ticks,
         "ee_error_growth_m_per_period": slope([p["ee_error_max_m"] for p in periods]),
-        "clearance_change_m_per_period": slope([p["min_clearance_m"] for p in periods]),
+        **(
+            {"clearance_change_m_per_period": slope([p["min_clearance_m"] for p in periods])}
+            if has_obstacles(log)
+            else {}
+        ),
         "per_period": periods,
         "task_met": not failures,
         "events": sorted([e.as_dict() for e in log.events] + failures, key=lambda e: e["tick"]),

@@ -15,9 +15,10 @@ import mujoco
 import numpy as np
 
 from ..control.scene import Scene
-from ..errors import RenderError, ResultsError
-from .config.experiment import DATA
+from ..errors import ConfigError, RenderError, ResultsError
+from .config.experiment import experiment_from_dict
 from .results.files import atomic_path, read_timeseries
+from .runner import build_scene, build_trajectory
 
 FPS = 25
 TRACE_TICKS = 200  # ticks of end-effector trace drawn behind the arm
@@ -50,16 +51,12 @@ def load_recordings(results: Path, controllers: Sequence[str] | None = None) -> 
         if unknown:
             raise ResultsError(f"{results}: no controller {', '.join(unknown)} (has: {', '.join(names)})")
         names = list(controllers)
-    scene_path = Path(config["scene"])
-    if not scene_path.is_absolute():
-        for root in (results, Path.cwd(), DATA.parent.parent, DATA):
-            if (root / scene_path).is_file():
-                scene_path = root / scene_path
-                break
-    scene = Scene.load(scene_path)
-    scene.apply_obstacles(
-        {n: {"pos": o.get("pos"), "radius": o.get("radius")} for n, o in config.get("obstacles", {}).items()}
-    )
+    try:
+        experiment = experiment_from_dict(config, str(metrics_path), results)
+    except ConfigError as exc:
+        raise ResultsError(f"{results}: the recorded configuration no longer loads: {exc}") from None
+    scene = build_scene(experiment)
+    config = {**config, "_path": build_trajectory(experiment, scene).polyline()}
     recordings = []
     for name in names:
         columns = read_timeseries(results / f"timeseries_{name}.csv")
@@ -76,7 +73,7 @@ def load_recordings(results: Path, controllers: Sequence[str] | None = None) -> 
                 pick(joints),
                 pick(["pd_x", "pd_y", "pd_z"]),
                 pick(["p_x", "p_y", "p_z"]),
-                pick(distances).min(axis=1),
+                pick(distances).min(axis=1) if distances else np.full(len(columns["t"]), np.inf),
                 {o: pick([f"pos_{o}_{a}" for a in "xyz"]) for o in scene.obstacle_ids if f"pos_{o}_x" in columns},
             )
         )
@@ -126,10 +123,11 @@ def _caption(frame: np.ndarray, lines: list[str]) -> np.ndarray:
 
 
 class FrameRenderer:
-    """Frames of one recording: the arm, the obstacles where they were, the reference line,
-    the end effector's trace and a caption with time, tracking error and clearance."""
+    """Frames of one recording: the arm, the obstacles where they were, the reference path
+    (a polyline of points, m), the end effector's trace and a caption with time, tracking
+    error and clearance (with obstacles)."""
 
-    def __init__(self, scene: Scene, width: int, height: int, line: tuple[np.ndarray, np.ndarray]):
+    def __init__(self, scene: Scene, width: int, height: int, line: np.ndarray):
         try:
             self.renderer = mujoco.Renderer(scene.model, height, width)
         except Exception as exc:  # no EGL / OSMesa / GLFW context
@@ -152,7 +150,8 @@ class FrameRenderer:
         # Software OpenGL is the common case headless: shadows and reflections cost most.
         view.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         view.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
-        _add_segment(view, self.line[0], self.line[1], 0.003, (1.0, 0.85, 0.1, 1.0))
+        for a, b in zip(self.line[:-1], self.line[1:]):
+            _add_segment(view, a, b, 0.003, (1.0, 0.85, 0.1, 1.0))
         trace = recording.actual[trace_from : tick + 1 : TRACE_STRIDE]
         for a, b in zip(trace[:-1], trace[1:]):
             _add_segment(view, a, b, 0.004, (0.1, 0.6, 1.0, 1.0))
@@ -163,7 +162,8 @@ class FrameRenderer:
             [
                 recording.name,
                 f"t = {recording.time[tick]:5.2f} s",
-                f"error {error:6.3f} mm   clearance {recording.clearance[tick] * 100:5.2f} cm",
+                f"error {error:6.3f} mm"
+                + (f"   clearance {recording.clearance[tick] * 100:5.2f} cm" if self.scene.obstacle_ids else ""),
             ],
         )
 
@@ -171,10 +171,10 @@ class FrameRenderer:
 def _painter(
     results: Path, controllers: Sequence[str] | None, width: int, height: int, split: bool = False
 ) -> tuple[FrameRenderer, list[Recording]]:
-    """The renderer for a results folder (its scene and reference line) and its recordings;
+    """The renderer for a results folder (its scene and reference path) and its recordings;
     with ``split`` the width is shared out between the recordings, side by side."""
     scene, recordings, config = load_recordings(results, controllers)
-    line = (np.asarray(config["trajectory"]["pa"], float), np.asarray(config["trajectory"]["pb"], float))
+    line = np.asarray(config["_path"], dtype=float)
     if split:
         width = max(160, width // len(recordings))
     return FrameRenderer(scene, width, height, line), recordings

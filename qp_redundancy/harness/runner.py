@@ -8,11 +8,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import mujoco
+import numpy as np
+
 from ..control.motion import Motion, build_motion
+from ..control.paths import Trajectory
 from ..control.scene import Scene
 from ..control.simulate import RunLog, simulate
-from ..control.trajectory import LineTrajectory
 from .config import Experiment
+from .config.experiment import apply_obstacle_config, load_scene
+from .config.trajectory import build_trajectory as trajectory_from_config
 from .metrics import compute_metrics
 from .results import write_results
 
@@ -31,9 +36,9 @@ class ExperimentResult:
 
 
 def build_scene(experiment: Experiment) -> Scene:
-    """A fresh scene with the experiment's obstacle overrides applied."""
-    scene = Scene.load(experiment.scene_path)
-    scene.apply_obstacles({n: {"pos": o.pos, "radius": o.radius} for n, o in experiment.obstacles.items()})
+    """A fresh scene: the robot, the obstacles added, moved and resized as configured."""
+    scene = load_scene(experiment)
+    apply_obstacle_config(experiment, scene)
     return scene
 
 
@@ -46,9 +51,20 @@ def build_motions(experiment: Experiment, scene: Scene) -> dict[str, Motion]:
     }
 
 
-def build_trajectory(experiment: Experiment) -> LineTrajectory:
-    t = experiment.trajectory
-    return LineTrajectory.for_periods(t.pa, t.pb, experiment.periods, t.leg_time, t.blend, t.start)
+def build_trajectory(experiment: Experiment, scene: Scene | None = None) -> Trajectory:
+    """The experiment's path; waypoint and circle paths start where the end effector of
+    ``scene`` (default: a fresh one) is at the start pose."""
+    scene = scene or build_scene(experiment)
+    data = mujoco.MjData(scene.model)
+    data.qpos[:] = scene.q0
+    mujoco.mj_kinematics(scene.model, data)
+    return trajectory_from_config(experiment.trajectory, experiment.periods, data.site_xpos[scene.ee_site_id].copy())
+
+
+def velocity_limits(experiment: Experiment, scene: Scene) -> float | np.ndarray:
+    """The speed limits the metrics score against (rad/s): the robot's per joint, or the
+    experiment's one for every joint."""
+    return scene.velocity_limits if scene.velocity_limits is not None else experiment.velocity_limit
 
 
 def run_experiment(experiment: Experiment, progress: Callable[[str], None] | None = None) -> ExperimentResult:
@@ -75,7 +91,7 @@ def run_experiment(experiment: Experiment, progress: Callable[[str], None] | Non
                 controller,
                 trajectory,
                 experiment.dt,
-                velocity_limit=experiment.velocity_limit,
+                velocity_limit=velocity_limits(experiment, scene),
                 motions=build_motions(experiment, scene),
                 plant=experiment.simulation,
             )

@@ -56,6 +56,12 @@ class Controller(abc.ABC, Generic[P]):
         return parse_dataclass(cls.params_type, body, source, key)
 
     @classmethod
+    def bind_scene(cls, params: P, scene: Scene, source: str, key: str) -> P:
+        """The parameters completed by what only ``scene`` tells (e.g. one default task per
+        obstacle); default: unchanged. Raises ConfigError where they do not fit the scene."""
+        return params
+
+    @classmethod
     def check_scene(cls, params: P, scene: Scene, dt: float, source: str, key: str) -> None:
         """Raise ConfigError if ``scene`` or ``dt`` cannot serve ``params``; default: nothing."""
 

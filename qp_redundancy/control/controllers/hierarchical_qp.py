@@ -11,7 +11,7 @@ import numpy as np
 from ...errors import ConfigError
 from ..params import Gt, join
 from .base import register_controller
-from .qp_stack import QpController, QpParams, QpStack, stack_inequalities, stack_residuals
+from .qp_stack import OBSTACLE_TASK_PREFIX, QpController, QpParams, QpStack, stack_inequalities, stack_residuals
 
 if TYPE_CHECKING:
     from ..scene import Scene
@@ -36,9 +36,11 @@ def null_space(gram: np.ndarray) -> np.ndarray:
     return vectors[:, eigenvalues < NULL_SPACE_TOLERANCE**2]
 
 
-def default_levels() -> list[list[str]]:
-    """Tracking first, then the distance tasks, then posture."""
-    return [["ee"], ["avoid_red", "avoid_green"], ["posture"]]
+def default_levels(tasks: dict[str, object]) -> list[list[str]]:
+    """Tracking first, then the distance tasks of the obstacles, then posture (levels whose
+    tasks are absent left out)."""
+    levels = [["ee"], [n for n in tasks if n.startswith(OBSTACLE_TASK_PREFIX)], ["posture"]]
+    return [[n for n in level if n in tasks] for level in levels if any(n in tasks for n in level)]
 
 
 @dataclass
@@ -46,27 +48,32 @@ class HierarchicalQpParams(QpParams):
     """Strict priorities: ``levels`` is an ordered list of lists of task names; slack_cost
     weighs the violation of a level's own inequality tasks (1/m^2)."""
 
-    levels: list[list[str]] = field(default_factory=default_levels)
+    levels: list[list[str]] | None = None  # default: default_levels of the bound tasks
     slack_cost: Annotated[float, Gt(0)] = 1.0
 
 
-def check_levels(params: HierarchicalQpParams, source: str, key: str) -> None:
-    """Every level non-empty, every name a defined task, no task in two levels; the tasks
-    no level names are dropped."""
+def check_levels(params: HierarchicalQpParams, source: str, key: str, bound: bool) -> None:
+    """Every level non-empty, every name a defined task, no task in two levels; once the
+    tasks are ``bound`` to a scene, the tasks no level names are dropped (before, names of
+    default distance tasks are accepted)."""
     where = join(key, "levels")
+    if params.levels is None:
+        return
     if not params.levels or any(not level for level in params.levels):
         raise ConfigError(source, where, "expected a non-empty list of non-empty lists of task names")
     seen: set[str] = set()
     for i, level in enumerate(params.levels):
         for j, name in enumerate(level):
-            if name not in params.tasks:
+            deferred = not bound and name.startswith(OBSTACLE_TASK_PREFIX) and name not in params.removed_tasks
+            if name not in params.tasks and not deferred:
                 close = difflib.get_close_matches(name, list(params.tasks), n=1)
                 hint = f"; did you mean '{close[0]}'?" if close else f"; defined tasks: {', '.join(params.tasks)}"
                 raise ConfigError(source, f"{where}[{i}][{j}]", f"no task named '{name}'{hint}")
             if name in seen:
                 raise ConfigError(source, f"{where}[{i}][{j}]", f"task '{name}' is placed in two levels")
             seen.add(name)
-    params.tasks = {name: spec for name, spec in params.tasks.items() if name in seen}
+    if bound:
+        params.tasks = {name: spec for name, spec in params.tasks.items() if name in seen}
 
 
 @register_controller
@@ -96,12 +103,23 @@ class HierarchicalQpController(QpController[HierarchicalQpParams]):
     @classmethod
     def parse_params(cls, body: dict[str, Any], source: str, key: str) -> HierarchicalQpParams:
         params = super().parse_params(body, source, key)
-        check_levels(params, source, key)
+        check_levels(params, source, key, bound=False)
         return params
 
+    @classmethod
+    def bind_scene(cls, params: HierarchicalQpParams, scene: Scene, source: str, key: str) -> HierarchicalQpParams:
+        """The tasks bound to ``scene`` (see QpController), the default levels filled in and
+        every level checked against the bound tasks."""
+        bound = super().bind_scene(params, scene, source, key)
+        if bound.levels is None:
+            bound.levels = default_levels(bound.tasks)
+        check_levels(bound, source, key, bound=True)
+        return bound
+
     def reset(self, scene: Scene, q0: np.ndarray) -> None:
+        self.params = self.bind_scene(self.params, scene, "<arguments>", "")
         self.stack = QpStack.build(scene, q0, self.params, self.dt)
-        self.levels = [self.stack.split(level) for level in self.params.levels]
+        self.levels = [self.stack.split(level) for level in self.params.levels or []]
         self.backends = [self.make_backend() for _ in self.levels]
         self._eye = np.eye(scene.nv)
 

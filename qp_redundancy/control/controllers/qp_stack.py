@@ -3,6 +3,8 @@ and the per-tick assembly of least-squares residuals and inequality rows."""
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Annotated, Any, Generic, TypeVar
@@ -33,14 +35,51 @@ if TYPE_CHECKING:
     from ..state import Reference, State
 
 
+OBSTACLE_TASK_PREFIX = "avoid_"
+"""The default stack has one distance task per obstacle, named ``avoid_<label>`` after the
+obstacle's label in the scene (``avoid_red`` for ``obstacle_red`` of the xArm scene)."""
+
+
 def default_tasks() -> dict[str, TaskSpec]:
-    """The tuned default stack: tracking, one distance task per cylinder, posture."""
-    return {
-        "ee": EePositionSpec(),
-        "avoid_red": ObstacleDistanceSpec(obstacle="obstacle_red"),
-        "avoid_green": ObstacleDistanceSpec(obstacle="obstacle_green"),
-        "posture": PostureSpec(),
-    }
+    """The tuned default stack before it meets a scene: tracking and posture; the distance
+    tasks, one per obstacle of the scene, are added by :func:`bind_tasks`."""
+    return {"ee": EePositionSpec(), "posture": PostureSpec()}
+
+
+def obstacle_task_names(scene: Scene) -> dict[str, str]:
+    """Default distance-task name -> obstacle name, in the scene's obstacle order."""
+    return {f"{OBSTACLE_TASK_PREFIX}{scene.obstacle_labels.get(n, n)}": n for n in scene.obstacle_ids}
+
+
+def bind_tasks(params: QpParams, scene: Scene, source: str, key: str) -> dict[str, TaskSpec]:
+    """The task stack on ``scene``: tracking, one distance task per obstacle (the defaults,
+    or the fields the configuration set on ``avoid_<label>``), posture, then the other tasks
+    in the order given; tasks set to ``null`` stay out.
+
+    Raises:
+        ConfigError: an ``avoid_<label>`` task whose label names no obstacle of the scene.
+    """
+    per_obstacle = obstacle_task_names(scene)
+    given = dict(params.tasks)
+    order = ["ee", *per_obstacle, "posture"]
+    out: dict[str, TaskSpec] = {}
+    for name in order + [n for n in given if n not in order]:
+        if name in params.removed_tasks or (name not in given and name not in per_obstacle):
+            continue
+        spec = given.get(name)
+        if spec is None:
+            spec = ObstacleDistanceSpec(obstacle=per_obstacle[name])
+        elif isinstance(spec, ObstacleDistanceSpec) and not spec.obstacle:
+            if name not in per_obstacle:
+                labels = [n[len(OBSTACLE_TASK_PREFIX) :] for n in per_obstacle]
+                close = difflib.get_close_matches(name[len(OBSTACLE_TASK_PREFIX) :], labels, n=1)
+                hint = f"did you mean '{OBSTACLE_TASK_PREFIX}{close[0]}'?" if close else "or give its obstacle"
+                raise ConfigError(
+                    source, join(join(key, "tasks"), name), f"no obstacle labelled so in the scene; {hint}"
+                )
+            spec = dataclasses.replace(spec, obstacle=per_obstacle[name])
+        out[name] = spec
+    return out
 
 
 @dataclass
@@ -55,30 +94,38 @@ class QpParams:
     collision_limit: CollisionLimitSpec | None = None
     solver: str = "osqp"
     solver_settings: dict[str, Any] = field(default_factory=dict)
+    removed_tasks: set[str] = field(default_factory=set, metadata={"internal": True})
 
 
-def parse_tasks(raw: Any, source: str, key: str) -> dict[str, TaskSpec]:
+def parse_tasks(raw: Any, source: str, key: str) -> tuple[dict[str, TaskSpec], set[str]]:
     """Tasks merge into the defaults: a known name overrides fields, a new name needs
-    ``type``, and ``null`` removes a default task."""
+    ``type``, and ``null`` removes a default task. ``avoid_<label>`` without a type sets
+    fields of the default distance task of the obstacle labelled so (bound to it when the
+    scene is known, :func:`bind_tasks`). Returns the tasks and the names removed."""
     if raw is None:
         raw = {}
     if not isinstance(raw, dict):
         raise ConfigError(source, key, f"expected a mapping of task names, got {raw!r}")
     tasks = default_tasks()
+    removed: set[str] = set()
     for name, body in raw.items():
         name = str(name)
         where = join(key, name)
         if body is None:
             tasks.pop(name, None)
+            removed.add(name)
             continue
         if not isinstance(body, dict):
             raise ConfigError(source, where, f"expected a mapping, got {body!r}")
-        default_kind = tasks[name].type_name if name in tasks else None
+        default: TaskSpec | None = tasks.get(name)
+        if default is None and name.startswith(OBSTACLE_TASK_PREFIX):
+            default = ObstacleDistanceSpec()  # obstacle "" until bound to the scene
+        default_kind = default.type_name if default is not None else None
         spec_type = TASK_TYPES.lookup(body.get("type", default_kind), source, join(where, "type"))
-        base = tasks.get(name) if isinstance(tasks.get(name), spec_type) else None
+        base = default if isinstance(default, spec_type) else None
         fields = {k: v for k, v in body.items() if k != "type"}
         tasks[name] = parse_dataclass(spec_type, fields, source, where, base)
-    return tasks
+    return tasks, removed
 
 
 Q = TypeVar("Q", bound=QpParams)
@@ -92,7 +139,7 @@ class QpController(Controller[Q], Generic[Q]):
         body = dict(body)
         raw_tasks = body.pop("tasks", None)
         params = parse_dataclass(cls.params_type, body, source, key)
-        params.tasks = parse_tasks(raw_tasks, source, join(key, "tasks"))
+        params.tasks, params.removed_tasks = parse_tasks(raw_tasks, source, join(key, "tasks"))
         try:
             check_backend(params.solver, params.solver_settings)
         except ConfigError as exc:
@@ -100,7 +147,13 @@ class QpController(Controller[Q], Generic[Q]):
         return params
 
     @classmethod
+    def bind_scene(cls, params: Q, scene: Scene, source: str, key: str) -> Q:
+        """The parameters with the default distance tasks of ``scene``'s obstacles added."""
+        return dataclasses.replace(params, tasks=bind_tasks(params, scene, source, key))
+
+    @classmethod
     def check_scene(cls, params: Q, scene: Scene, dt: float, source: str, key: str) -> None:
+        params = cls.bind_scene(params, scene, source, key)
         for name, spec in params.tasks.items():
             spec.check(scene, dt, source, join(join(key, "tasks"), name))
 

@@ -37,6 +37,7 @@ class WeightedQpController(QpController[WeightedQpParams]):
     params_type = WeightedQpParams
 
     def reset(self, scene: Scene, q0: np.ndarray) -> None:
+        self.params = self.bind_scene(self.params, scene, "<arguments>", "")
         self.stack = QpStack.build(scene, q0, self.params, self.dt)
         self.tasks, inequalities = self.stack.split(list(self.params.tasks))
         self.limits = self.stack.hard_limits + inequalities

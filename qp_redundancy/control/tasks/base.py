@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar, Protocol, runtime_checkable
 
 import mink
+import mujoco
 import numpy as np
 
 from ...errors import ConfigError
@@ -100,6 +101,60 @@ def check_obstacle(scene: Scene, name: str, source: str, key: str) -> None:
         raise ConfigError(
             source, key, f"needs obstacle '{name}' in the scene (scene has: {', '.join(scene.obstacle_ids) or 'none'})"
         )
+
+
+AXES = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class CriterionPoints:
+    """The frames (body names) and obstacle geom ids of the report's two criteria, and the
+    index of the world coordinate they use."""
+
+    frames: tuple[str, str]
+    obstacles: tuple[int, int]
+    axis: int
+
+
+def default_criterion_frames(scene: Scene) -> list[str]:
+    """The bodies carrying the 4th and 3rd joints (link4 and link3 on the xArm)."""
+    model = scene.model
+    if model.njnt < 4:
+        return []
+    return [model.body(int(model.jnt_bodyid[j])).name for j in (3, 2)]
+
+
+def check_criterion_points(
+    scene: Scene, frames: list[str] | None, obstacles: list[str] | None, source: str, key: str
+) -> None:
+    """Two frames that are bodies of the model and two obstacles of the scene (defaults:
+    :func:`default_criterion_frames` and the first two obstacles)."""
+    frames = default_criterion_frames(scene) if frames is None else frames
+    if len(frames) != 2 or not all(_has_body(scene, f) for f in frames):
+        raise ConfigError(source, join(key, "frames"), f"expected two body names of the model, got {frames}")
+    names = list(scene.obstacle_ids)[:2] if obstacles is None else obstacles
+    if len(names) != 2:
+        raise ConfigError(
+            source,
+            join(key, "obstacles"),
+            f"the criteria need two obstacles (scene has: {', '.join(scene.obstacle_ids) or 'none'}); "
+            "name them or set the criterion gains to 0",
+        )
+    for name in names:
+        check_obstacle(scene, name, source, join(key, "obstacles"))
+
+
+def _has_body(scene: Scene, name: str) -> bool:
+    return mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_BODY, name) >= 0
+
+
+def criterion_points(scene: Scene, frames: list[str] | None, obstacles: list[str] | None, axis: str) -> CriterionPoints:
+    """The resolved :class:`CriterionPoints` (checked by :func:`check_criterion_points`)."""
+    frames = default_criterion_frames(scene) if frames is None else frames
+    names = list(scene.obstacle_ids)[:2] if obstacles is None else obstacles
+    return CriterionPoints(
+        (frames[0], frames[1]), (scene.obstacle_ids[names[0]], scene.obstacle_ids[names[1]]), AXES.index(axis)
+    )
 
 
 TASK_TYPES: Registry[type[TaskSpec]] = Registry("task type", lambda cls: cls.type_name)

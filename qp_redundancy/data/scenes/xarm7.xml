@@ -28,6 +28,14 @@
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" integrator="implicitfast"/>
 
+  <!-- The names qp-redundancy uses for this robot when a configuration does not say
+       (see qp_redundancy/control/robot.py): end-effector site, collision geoms, start pose. -->
+  <custom>
+    <text name="qp_redundancy.end_effector.site" data="ee"/>
+    <text name="qp_redundancy.collision_geoms" data="arm_*"/>
+    <text name="qp_redundancy.start.keyframe" data="init"/>
+  </custom>
+
   <default>
     <joint type="hinge" axis="0 0 1" armature="0.1" damping="1"/>
     <default class="arm_collision">

@@ -1,10 +1,15 @@
 <!--
   The reference scenario: the xArm 7 on a floor between two static vertical cylinders on the
   plane x = 0.3, axes 0.4 m apart, diameter 0.1 m, 0.8 m tall (centre at z = 0.4).
-  Obstacle geoms are named "obstacle_*" and collide with the arm (contype=2, conaffinity=1).
+  Obstacle geoms are named "obstacle_*" and collide with the arm (contype=2, conaffinity=1);
+  the custom text below declares them as the scene's obstacles (labels "red" and "green").
 -->
 <mujoco model="xarm7_obstacles">
   <include file="xarm7.xml"/>
+
+  <custom>
+    <text name="qp_redundancy.obstacles" data="obstacle_*"/>
+  </custom>
 
   <visual>
     <headlight diffuse="0.6 0.6 0.6" ambient="0.3 0.3 0.3"/>

@@ -18,27 +18,18 @@ from pathlib import Path
 from typing import Annotated, Any
 
 from ...control.controllers import Controller, parse_controller
-from ...control.params import Ge, Gt, Le, OneOf, parse_dataclass, plain
+from ...control.motion import build_motion
+from ...control.params import Ge, Gt, OneOf, parse_dataclass, plain
+from ...control.robot import ObstacleSpec, RobotSpec
 from ...control.scene import Scene
 from ...errors import ConfigError, SceneError
 from .overrides import apply_overrides
+from .trajectory import TrajectoryConfig, check_trajectory, first_point
 from .yaml_io import read_yaml
 
 DATA = Path(__file__).resolve().parents[2] / "data"
 BUILTIN_EXPERIMENTS = DATA / "experiments"
 BUILTIN_SCENES = DATA / "scenes"
-
-
-@dataclass
-class TrajectoryConfig:
-    """The periodic line: end points PA and PB (m, world frame), leg time (s), blend
-    fraction, and the first leg's start (default: the midpoint of PA-PB)."""
-
-    pa: list[float] = field(default_factory=lambda: [0.617, -0.2, 0.199])
-    pb: list[float] = field(default_factory=lambda: [0.617, 0.2, 0.199])
-    leg_time: Annotated[float, Gt(0)] = 1.0
-    blend: Annotated[float, Gt(0), Le(0.5)] = 0.1
-    start: list[float] | None = None
 
 
 @dataclass
@@ -57,11 +48,10 @@ class MotionConfig:
 
 
 @dataclass
-class ObstacleConfig:
-    """Where an obstacle of the scene is moved (m), its new radius (m) and its motion law."""
+class ObstacleConfig(ObstacleSpec):
+    """An obstacle (a new shape, a geom of the model, or new pos/radius for one the scene
+    declares; see ObstacleSpec) and its motion law."""
 
-    pos: list[float] | None = None
-    radius: Annotated[float, Gt(0)] | None = None
     motion: MotionConfig | None = None
 
 
@@ -106,13 +96,15 @@ class ControllerConfig:
 
 @dataclass
 class Experiment:
-    """Every controller on one scenario: scene, control period dt (s), periods, the speed
-    limit the metrics score against (rad/s), kinematic or dynamic plant, the line, obstacle
-    overrides and the controllers."""
+    """Every controller on one scenario: scene (or the ``robot`` block, whose model then
+    replaces it), control period dt (s), periods, the speed limit the metrics score against
+    (rad/s; the robot's per-joint limits where it gives them), kinematic or dynamic plant,
+    the path, the obstacles and the controllers."""
 
     name: str = "experiment"
     plugins: list[str] = field(default_factory=list)
     scene: str = "scenes/xarm7_obstacles.xml"
+    robot: RobotSpec | None = None
     dt: Annotated[float, Gt(0)] = 0.01
     periods: Annotated[int, Ge(1)] = 10
     velocity_limit: Annotated[float, Gt(0)] = math.pi
@@ -124,8 +116,13 @@ class Experiment:
     scene_path: Path = field(default=Path(), metadata={"internal": True})
 
     def resolved(self) -> dict[str, Any]:
-        """The configuration as run, every default filled in, controllers with their type."""
+        """The configuration as run, every default filled in, controllers with their type
+        (the robot's model as the absolute path it was found at)."""
         out = plain(self)
+        if self.robot is not None:
+            out["robot"]["model"] = str(self.scene_path)
+        else:
+            out.pop("robot")
         out["controllers"] = {name: {"type": c.type, **plain(c.params)} for name, c in self.controllers.items()}
         return out
 
@@ -207,35 +204,69 @@ def experiment_from_dict(raw: Any, source: str = "<dict>", config_dir: Path | No
     experiment.source = source
     if not controllers_raw or not isinstance(controllers_raw, dict):
         raise ConfigError(source, "controllers", "expected a non-empty mapping of controller names to {type: ...}")
-    for point in ("pa", "pb", "start"):
-        value = getattr(experiment.trajectory, point)
-        if value is not None and len(value) != 3:
-            raise ConfigError(source, f"trajectory.{point}", f"expected 3 coordinates, got {len(value)}")
-    experiment.scene_path = resolve_scene(experiment.scene, config_dir or Path.cwd())
-    try:
-        scene = Scene.load(experiment.scene_path)
-    except SceneError as exc:
-        raise ConfigError(source, "scene", str(exc)) from None
-    names = list(scene.obstacle_ids)
+    check_trajectory(experiment.trajectory, source)
+    model_key = "robot.model" if experiment.robot is not None else "scene"
+    model = experiment.robot.model if experiment.robot is not None else experiment.scene
+    experiment.scene_path = resolve_scene(model, config_dir or Path.cwd())
     for name, obstacle in experiment.obstacles.items():
         where = f"obstacles.{name}"
+        if obstacle.pos is not None and len(obstacle.pos) != 3:
+            raise ConfigError(source, f"{where}.pos", f"expected 3 coordinates, got {len(obstacle.pos)}")
+        if obstacle.shape is not None and obstacle.geom is not None:
+            raise ConfigError(source, where, "expected either shape (a new obstacle) or geom (one of the model's)")
+        if obstacle.motion is not None:
+            _check_motion(obstacle.motion, source, f"{where}.motion")
+    try:
+        scene = load_scene(experiment)
+    except SceneError as exc:
+        raise ConfigError(source, model_key, str(exc)) from None
+    names = list(scene.obstacle_ids)
+    for name in experiment.obstacles:
         if name not in names:
             close = difflib.get_close_matches(name, names, n=1)
             hint = f"did you mean '{close[0]}'?" if close else f"scene has: {', '.join(names) or 'none'}"
-            raise ConfigError(source, where, f"no obstacle of that name in the scene; {hint}")
-        if obstacle.pos is not None and len(obstacle.pos) != 3:
-            raise ConfigError(source, f"{where}.pos", f"expected 3 coordinates, got {len(obstacle.pos)}")
-        if obstacle.motion is not None:
-            _check_motion(obstacle.motion, source, f"{where}.motion")
+            raise ConfigError(
+                source, f"obstacles.{name}", f"no obstacle of that name in the scene (or give shape or geom); {hint}"
+            )
+    apply_obstacle_config(experiment, scene, at_start=True)
+    try:
+        scene.check_start()
+    except SceneError as exc:
+        raise ConfigError(source, "robot.start" if experiment.robot is not None else model_key, str(exc)) from None
     if experiment.simulation == "dynamic":
         _check_dynamic(experiment, scene, source)
     load_plugins(experiment.plugins, source, config_dir or Path.cwd())
     for name, body_ in controllers_raw.items():
         key = f"controllers.{name}"
         cls, params = parse_controller(body_, source, key)
+        params = cls.bind_scene(params, scene, source, key)
         cls.check_scene(params, scene, experiment.dt, source, key)
         experiment.controllers[str(name)] = ControllerConfig(cls, params)
     return experiment
+
+
+def load_scene(experiment: Experiment) -> Scene:
+    """The experiment's scene as compiled: its robot and obstacles (before overrides).
+
+    Raises:
+        SceneError: the model or the robot block does not fit.
+    """
+    return Scene.load(
+        experiment.scene_path, experiment.robot, experiment.obstacles, path_start=first_point(experiment.trajectory)
+    )
+
+
+def apply_obstacle_config(experiment: Experiment, scene: Scene, at_start: bool = False) -> None:
+    """Move and resize the scene's obstacles as configured (new shapes are already in
+    place); with ``at_start``, then to where their motion has them at t = 0."""
+    scene.apply_obstacles(
+        {n: {"pos": o.pos, "radius": o.radius} for n, o in experiment.obstacles.items() if o.shape is None}
+    )
+    if at_start:
+        for name, obstacle in experiment.obstacles.items():
+            if obstacle.motion is not None:
+                start = build_motion(obstacle.motion, scene.obstacle_position(name)).position(0.0)
+                scene.move_obstacle(name, start)
 
 
 def builtin_experiments() -> dict[str, Path]:

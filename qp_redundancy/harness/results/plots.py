@@ -10,7 +10,7 @@ from .files import atomic_path
 
 
 def plot_runs(logs: dict[str, RunLog], out_dir: Path) -> list[Path]:
-    """ee_error.png, clearance.png, joints.png: every controller overlaid."""
+    """ee_error.png, clearance.png (with obstacles), joints.png: every controller overlaid."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -31,29 +31,33 @@ def plot_runs(logs: dict[str, RunLog], out_dir: Path) -> list[Path]:
 
     first = next(iter(logs.values()))
     obstacles = list(first.scene.obstacle_ids)
-    fig, axes = plt.subplots(len(obstacles), 1, figsize=(10, 2.5 * len(obstacles) + 1), sharex=True, squeeze=False)
-    for name, log in logs.items():
+    if obstacles:
+        fig, axes = plt.subplots(len(obstacles), 1, figsize=(10, 2.5 * len(obstacles) + 1), sharex=True, squeeze=False)
+        for name, log in logs.items():
+            for j, ax in enumerate(axes[:, 0]):
+                ax.plot(log.time, log.distances[:, :, j].min(axis=1) * 1e2, label=name, lw=0.9)
         for j, ax in enumerate(axes[:, 0]):
-            ax.plot(log.time, log.distances[:, :, j].min(axis=1) * 1e2, label=name, lw=0.9)
-    for j, ax in enumerate(axes[:, 0]):
-        ax.axhline(0.0, color="k", lw=0.8)
-        ax.set_ylabel(f"{obstacles[j]} (cm)")
-        ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=8, ncol=2)
-    axes[-1, 0].set_xlabel("t (s)")
-    fig.suptitle("Minimum arm clearance per obstacle")
-    paths.append(save_figure(fig, out_dir / "clearance.png"))
+            ax.axhline(0.0, color="k", lw=0.8)
+            ax.set_ylabel(f"{obstacles[j]} (cm)")
+            ax.grid(alpha=0.3)
+        axes[0, 0].legend(fontsize=8, ncol=2)
+        axes[-1, 0].set_xlabel("t (s)")
+        fig.suptitle("Minimum arm clearance per obstacle")
+        paths.append(save_figure(fig, out_dir / "clearance.png"))
 
-    fig, axes = plt.subplots(4, 2, figsize=(11, 9), sharex=True)
+    nv = first.scene.nv
+    rows = max(1, (nv + 1) // 2)
+    fig, axes = plt.subplots(rows, 2, figsize=(11, 2.25 * rows), sharex=True, squeeze=False)
     lower, upper = first.scene.joint_lower, first.scene.joint_upper
-    for i, ax in enumerate(axes.flat[:7]):
+    for i, ax in enumerate(axes.flat[:nv]):
         for name, log in logs.items():
             ax.plot(log.time, log.q[:, i], label=name, lw=0.9)
         ax.axhline(lower[i], color="k", ls="--", lw=0.8)
         ax.axhline(upper[i], color="k", ls="--", lw=0.8)
         ax.set_ylabel(f"q{i + 1} (rad)")
         ax.grid(alpha=0.3)
-    axes.flat[7].axis("off")
+    for ax in axes.flat[nv:]:
+        ax.axis("off")
     axes.flat[0].legend(fontsize=7)
     fig.suptitle("Joint positions and their limits (dashed)")
     paths.append(save_figure(fig, out_dir / "joints.png"))
@@ -74,7 +78,8 @@ def plot_periods(results: dict[str, dict[str, Any]], out_dir: Path) -> Path | No
         rows = metrics.get("per_period", [])
         periods = [r["period"] for r in rows]
         top.plot(periods, [r["ee_error_max_m"] * 1e3 for r in rows], ".-", label=name, lw=0.9)
-        bottom.plot(periods, [r["min_clearance_m"] * 1e2 for r in rows], ".-", label=name, lw=0.9)
+        if all("min_clearance_m" in r for r in rows):  # absent without obstacles
+            bottom.plot(periods, [r["min_clearance_m"] * 1e2 for r in rows], ".-", label=name, lw=0.9)
     top.set_ylabel("max EE error (mm)")
     top.set_yscale("log")
     bottom.set_ylabel("min clearance (cm)")

@@ -16,8 +16,7 @@ SUMMARY_ROWS: list[tuple[str, str, float, str]] = [
     ("ee_error_rms_m", "EE error RMS (mm)", 1e3, "{:.3f}"),
     ("endpoint_error_max_m", "EE error at PA/PB, max (mm)", 1e3, "{:.4f}"),
     ("min_clearance_m", "min clearance (cm)", 1e2, "{:.2f}"),
-    ("clearance_red", "min clearance red (cm)", 1e2, "{:.2f}"),
-    ("clearance_green", "min clearance green (cm)", 1e2, "{:.2f}"),
+    ("min_clearance_by_obstacle_m", "min clearance {label} (cm)", 1e2, "{:.2f}"),  # a row per obstacle
     ("joint_limit_violations", "joint-limit violations (ticks)", 1, "{:d}"),
     ("joint_velocity_violations", "joint-speed violations (ticks)", 1, "{:d}"),
     ("min_joint_limit_margin_rad", "min joint-limit margin (rad)", 1, "{:.3f}"),
@@ -33,27 +32,50 @@ SUMMARY_ROWS: list[tuple[str, str, float, str]] = [
 ]
 
 
-def _cell(metrics: dict[str, Any], key: str, scale: float, fmt: str) -> str:
+def _value(metrics: dict[str, Any], key: str, obstacle: str | None) -> Any:
     if key == "endpoint_error_max_m":
-        value = max(metrics["endpoint_errors_m"], default=float("nan"))
-    elif key in ("clearance_red", "clearance_green"):
-        value = metrics["min_clearance_by_obstacle_m"].get(f"obstacle_{key[10:]}", float("nan"))
-    else:
-        value = metrics[key]
+        return max(metrics["endpoint_errors_m"], default=None)
+    if obstacle is not None:
+        return metrics.get(key, {}).get(obstacle)
+    return metrics.get(key)
+
+
+def _cell(metrics: dict[str, Any], key: str, scale: float, fmt: str, obstacle: str | None = None) -> str:
+    value = _value(metrics, key, obstacle)
+    if value is None:
+        return "-"
     return fmt.format(value * scale if scale != 1 else value)
+
+
+def _rows(results: dict[str, dict[str, Any]]) -> list[tuple[str, str, float, str, str | None]]:
+    """The rows of the summary table: those some controller has a figure for (no clearance
+    rows without obstacles), one clearance row per obstacle, by its label."""
+    first = next(iter(results.values()), {})
+    rows: list[tuple[str, str, float, str, str | None]] = []
+    for key, label, scale, fmt in SUMMARY_ROWS:
+        if key == "min_clearance_by_obstacle_m":
+            labels = first.get("obstacle_labels", {})
+            for obstacle in first.get(key, {}):
+                rows.append((key, label.format(label=labels.get(obstacle, obstacle)), scale, fmt, obstacle))
+        elif key == "endpoint_error_max_m":
+            rows.append((key, f"EE error at {first.get('arrivals_at', 'PA/PB')}, max (mm)", scale, fmt, None))
+        elif any(key in m for m in results.values()):
+            rows.append((key, label, scale, fmt, None))
+    return rows
 
 
 def summary_table(results: dict[str, dict[str, Any]]) -> str:
     """One markdown table, a column per controller."""
     names = list(results)
     lines = ["| metric | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
-    for key, label, scale, fmt in SUMMARY_ROWS:
-        lines.append(f"| {label} | " + " | ".join(_cell(results[n], key, scale, fmt) for n in names) + " |")
+    for key, label, scale, fmt, obstacle in _rows(results):
+        cells = " | ".join(_cell(results[n], key, scale, fmt, obstacle) for n in names)
+        lines.append(f"| {label} | {cells} |")
     return "\n".join(lines)
 
 
 def arrival_lines(name: str, log: RunLog) -> list[str]:
-    """The report-style line for every arrival at PA or PB."""
+    """The report-style line for every arrival at a waypoint (PA or PB on the line)."""
     out = []
     for tick, label in arrival_ticks(log):
         x, y, z = log.actual[tick]
@@ -84,7 +106,8 @@ def summary_markdown(title: str, results: dict[str, dict[str, Any]], logs: dict[
     events = event_lines(results)
     if events:
         parts += ["## Where the task was not met", "", "```", *events, "```", ""]
-    parts += ["## Arrivals at PA / PB", "", "```"]
+    at = next(iter(results.values()), {}).get("arrivals_at", "PA/PB")
+    parts += [f"## Arrivals at {'PA / PB' if at == 'PA/PB' else at}", "", "```"]
     for name, log in logs.items():
         lines = arrival_lines(name, log)
         if len(lines) > 2 * ARRIVALS_SHOWN:
@@ -114,7 +137,11 @@ def per_period_table(results: dict[str, dict[str, Any]], every: int | None = Non
         for n in names:
             rows = results[n]["per_period"]
             if index < len(rows):
-                cells += [f"{rows[index]['ee_error_max_m'] * 1e3:.4f}", f"{rows[index]['min_clearance_m'] * 1e2:.2f}"]
+                clearance = rows[index].get("min_clearance_m")
+                cells += [
+                    f"{rows[index]['ee_error_max_m'] * 1e3:.4f}",
+                    "-" if clearance is None else f"{clearance * 1e2:.2f}",
+                ]
             else:
                 cells += ["", ""]
         lines.append(f"| {index + 1} | " + " | ".join(cells) + " |")
@@ -127,5 +154,7 @@ def per_period_csv(results: dict[str, dict[str, Any]]) -> str:
     writer.writerow(["controller", "period", "ee_error_max_m", "min_clearance_m"])
     for name, metrics in results.items():
         for row in metrics.get("per_period", []):
-            writer.writerow([name, row["period"], f"{row['ee_error_max_m']:.9g}", f"{row['min_clearance_m']:.9g}"])
+            clearance = row.get("min_clearance_m")
+            cells = [f"{row['ee_error_max_m']:.9g}", "" if clearance is None else f"{clearance:.9g}"]
+            writer.writerow([name, row["period"], *cells])
     return buffer.getvalue()
