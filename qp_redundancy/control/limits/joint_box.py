@@ -30,7 +30,8 @@ class JointBoxLimit(mink.Limit):
 
     Args:
         kinematics: the controller's per-tick cache (for the model's joint ranges).
-        velocity_limit: v_max (rad/s), the same for every joint.
+        velocity_limit: v_max (rad/s), the same for every joint; where the scene gives
+            per-joint speed limits, the smaller of the two for each joint.
         position_gain: g in (0, 1], the fraction of the remaining range allowed per tick.
     """
 
@@ -38,7 +39,9 @@ class JointBoxLimit(mink.Limit):
         model = kinematics.model
         self.lower = model.jnt_range[:, 0] + SOLVER_MARGIN_RAD
         self.upper = model.jnt_range[:, 1] - SOLVER_MARGIN_RAD
-        self.speed = float(velocity_limit) - SOLVER_MARGIN_RAD_S
+        limits = kinematics.scene.velocity_limits
+        speed = float(velocity_limit) if limits is None else np.minimum(float(velocity_limit), limits)
+        self.speed = speed - SOLVER_MARGIN_RAD_S
         self.gain = float(position_gain)
         self._eye = np.eye(model.nv)
 

@@ -5,6 +5,7 @@ A new task type is one module with a :class:`TaskSpec` subclass decorated with
 """
 
 from .base import TASK_TYPES, BuildContext, TaskSpec, TracksReference, register_task, unitless_gain
+from .ee_pose import EePoseSpec, EndEffectorPoseTask
 from .ee_position import EePositionSpec, EndEffectorPositionTask
 from .obstacle_distance import ObstacleDistanceSpec, ObstacleDistanceTask
 from .posture import PostureSpec, PostureTask
@@ -13,7 +14,9 @@ from .y_criterion import YCriterionSpec, YCriterionTask
 __all__ = [
     "TASK_TYPES",
     "BuildContext",
+    "EePoseSpec",
     "EePositionSpec",
+    "EndEffectorPoseTask",
     "EndEffectorPositionTask",
     "ObstacleDistanceSpec",
     "ObstacleDistanceTask",
