@@ -27,6 +27,9 @@ def test_run_seed_experiment_writes_every_result(tmp_path, capsys) -> None:
         "k3": 15.0,
         "kc": 10.0,
         "criterion": "obstacle",
+        "frames": ["link4", "link3"],
+        "obstacles": ["obstacle_red", "obstacle_green"],
+        "axis": "y",
     }
     metrics = document["controllers"]["pinv_midpoint"]
     for key in (

@@ -7,7 +7,7 @@ import numpy as np
 
 from qp_redundancy.control.kinematics import Kinematics
 from qp_redundancy.control.limits import SOLVER_MARGIN_RAD, SOLVER_MARGIN_RAD_S, JointBoxLimit, ObstacleDistanceLimit
-from qp_redundancy.control.scene import JOINT_NAMES, Scene
+from qp_redundancy.control.scene import Scene
 from tests.helpers import DT
 
 
@@ -16,7 +16,9 @@ def test_joint_box_is_minks_position_and_velocity_limits(scene: Scene) -> None:
     kin = Kinematics(scene, mink.Configuration(scene.model, scene.q0), 0.1)
     box = JointBoxLimit(kin, np.pi, 0.95)
     position = mink.ConfigurationLimit(scene.model, gain=0.95, min_distance_from_limits=SOLVER_MARGIN_RAD)
-    velocity = mink.VelocityLimit(scene.model, {n: np.pi - SOLVER_MARGIN_RAD_S for n in JOINT_NAMES})
+    velocity = mink.VelocityLimit(
+        scene.model, {scene.joint_name(j): np.pi - SOLVER_MARGIN_RAD_S for j in range(scene.nv)}
+    )
     for _ in range(50):
         q = rng.uniform(scene.joint_lower + 1e-3, scene.joint_upper - 1e-3)
         kin.update(q)

@@ -10,6 +10,7 @@ from qp_redundancy.control.controllers import HierarchicalQpController
 from qp_redundancy.control.kinematics import Kinematics
 from qp_redundancy.control.scene import Scene
 from qp_redundancy.control.tasks import EndEffectorPositionTask, ObstacleDistanceTask, YCriterionTask
+from qp_redundancy.control.tasks.base import criterion_points
 from qp_redundancy.control.trajectory import Sample
 from tests.helpers import DT, report_trajectory, run_controller
 
@@ -24,7 +25,7 @@ def kinematics(scene: Scene, q: np.ndarray) -> Kinematics:
 def test_y_criterion_error_and_jacobian(scene: Scene, criterion: str) -> None:
     q = scene.q0 + np.array([0.2, 0.1, -0.3, 0.0, 0.2, 0.1, 0.0])
     kin = kinematics(scene, q)
-    task = YCriterionTask(kin, criterion, cost=1.0, gain=10.0, dt=DT)
+    task = YCriterionTask(kin, criterion, criterion_points(scene, None, None, "y"), cost=1.0, gain=10.0, dt=DT)
     y = np.array([kin.frame_origin("link4")[1], kin.frame_origin("link3")[1]])
     reference = np.zeros(2) if criterion == "midpoint" else np.array([0.2, -0.2])
     sign = 1.0 if criterion == "midpoint" else -1.0

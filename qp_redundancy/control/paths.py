@@ -52,7 +52,11 @@ class ArcSegment:
         th = self.angle0 + self.sweep * s
         radial = np.cos(th) * self.u + np.sin(th) * self.w
         tangent = -np.sin(th) * self.u + np.cos(th) * self.w
-        return self.center + self.radius * radial, self.radius * self.sweep * tangent, -self.radius * self.sweep**2 * radial
+        return (
+            self.center + self.radius * radial,
+            self.radius * self.sweep * tangent,
+            -self.radius * self.sweep**2 * radial,
+        )
 
 
 Segment = LineSegment | ArcSegment

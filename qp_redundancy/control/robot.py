@@ -212,7 +212,9 @@ def select_geoms(model: mujoco.MjModel, selection: Sequence[str], what: str) -> 
     return chosen
 
 
-def collision_geoms(model: mujoco.MjModel, selection: Any, joints: Sequence[int], declared: Mapping[str, str]) -> list[int]:
+def collision_geoms(
+    model: mujoco.MjModel, selection: Any, joints: Sequence[int], declared: Mapping[str, str]
+) -> list[int]:
     """The arm's collision geoms: the names or patterns given, else those the model declares,
     else (``auto``) every geom of the arm's bodies that can collide (contype or conaffinity set)."""
     if isinstance(selection, str) and selection != "auto":

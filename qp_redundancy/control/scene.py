@@ -25,6 +25,7 @@ from .robot import (
     start_pose,
 )
 
+
 @dataclass
 class Scene:
     """A compiled model with the handles every controller and the loop share.
@@ -134,6 +135,8 @@ class Scene:
                     gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, obstacle.geom)
                     if gid < 0:
                         raise SceneError(f"obstacles.{name}.geom: the model has no geom '{obstacle.geom}'")
+                    # The geom under its new name only, if the model declared it already.
+                    found = {n: entry for n, entry in found.items() if entry[0] != gid}
                     found[name] = (gid, name)
             for name, (gid, _) in found.items():
                 check_obstacle_geom(model, name, gid)
@@ -144,7 +147,9 @@ class Scene:
             velocity_limits = None
             if robot.velocity_limits is not None:
                 if len(robot.velocity_limits) != model.nv:
-                    raise SceneError(f"robot.velocity_limits: expected {model.nv} values (rad/s), got {len(robot.velocity_limits)}")
+                    raise SceneError(
+                        f"robot.velocity_limits: expected {model.nv} values (rad/s), got {len(robot.velocity_limits)}"
+                    )
                 velocity_limits = np.asarray(robot.velocity_limits, dtype=float)
             q0 = start_pose(model, robot.start, declared, site, path_start)
         except SceneError as exc:

@@ -12,10 +12,10 @@ from ..errors import InputError
 from .controllers.base import Controller
 from .kinematics import arm_obstacle_distances
 from .motion import Motion
+from .paths import Trajectory
 from .plant import PLANTS
 from .scene import Scene
 from .state import Event, Reference, State
-from .paths import Trajectory
 
 # Distances are recorded in full up to this range (m); farther pairs are logged as it.
 RECORD_RANGE = 5.0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated
 
@@ -55,6 +56,17 @@ class PseudoinverseController(Controller[PseudoinverseParams]):
 
     type_name = "pseudoinverse"
     params_type = PseudoinverseParams
+
+    @classmethod
+    def bind_scene(cls, params: PseudoinverseParams, scene: Scene, source: str, key: str) -> PseudoinverseParams:
+        """The criteria's frames and obstacles filled in from the scene where not given."""
+        if not (params.k2 or params.k3):
+            return params
+        check_criterion_points(scene, params.frames, params.obstacles, source, key)
+        points = criterion_points(scene, params.frames, params.obstacles, params.axis)
+        frames = list(points.frames)
+        names = {gid: name for name, gid in scene.obstacle_ids.items()}
+        return dataclasses.replace(params, frames=frames, obstacles=[names[g] for g in points.obstacles])
 
     @classmethod
     def check_scene(cls, params: PseudoinverseParams, scene: Scene, dt: float, source: str, key: str) -> None:

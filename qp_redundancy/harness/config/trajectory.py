@@ -52,13 +52,16 @@ def check_trajectory(t: TrajectoryConfig, source: str) -> None:
 
     def vector(key: str, value: list[float] | None, size: int = 3) -> None:
         if value is not None and len(value) != size:
-            raise ConfigError(source, f"trajectory.{key}", f"expected {size} components, got {len(value)}")
+            what = "coordinates" if size == 3 else "components (w, x, y, z)"
+            raise ConfigError(source, f"trajectory.{key}", f"expected {size} {what}, got {len(value)}")
 
     for key in ("pa", "pb", "start", "center", "normal"):
         vector(key, getattr(t, key))
     vector("orientation", t.orientation, 4)
     if t.orientation is not None and t.type != "circle":
-        raise ConfigError(source, "trajectory.orientation", "only a circle holds one orientation; waypoints take orientations")
+        raise ConfigError(
+            source, "trajectory.orientation", "only a circle holds one orientation; waypoints take orientations"
+        )
     if t.type == "waypoints":
         if not t.points or len(t.points) < 2:
             raise ConfigError(source, "trajectory.points", "expected at least two waypoints")
