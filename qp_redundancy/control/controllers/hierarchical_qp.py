@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import difflib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -36,7 +37,7 @@ def null_space(gram: np.ndarray) -> np.ndarray:
     return vectors[:, eigenvalues < NULL_SPACE_TOLERANCE**2]
 
 
-def default_levels(tasks: dict[str, object]) -> list[list[str]]:
+def default_levels(tasks: Mapping[str, object]) -> list[list[str]]:
     """Tracking first, then the distance tasks of the obstacles, then posture (levels whose
     tasks are absent left out)."""
     levels = [["ee"], [n for n in tasks if n.startswith(OBSTACLE_TASK_PREFIX)], ["posture"]]
