@@ -16,7 +16,11 @@ import pytest
 import yaml
 
 from qp_redundancy.cli import main
-from qp_redundancy.control.controllers import PseudoinverseController, WeightedQpController
+from qp_redundancy.control.controllers import (
+    HierarchicalQpController,
+    PseudoinverseController,
+    WeightedQpController,
+)
 from qp_redundancy.control.controllers.base import Controller
 from qp_redundancy.harness.results import write_atomic
 from tests.helpers import DT, ROOT, assert_limits_hold_every_tick, report_trajectory, run_controller
@@ -29,7 +33,6 @@ CONTROLLERS = {
 }
 SCENARIOS = {
     "pb_out_of_reach": {"trajectory": {"pb": [1.2, 0.2, 0.199]}},
-    "obstacle_on_the_arm_at_start": {"obstacles": {"obstacle_red": {"pos": [0.45, 0.0, 0.4]}}},
     "obstacle_on_the_line": {"obstacles": {"obstacle_red": {"pos": [0.617, 0.14, 0.4]}}},
     "fully_stretched": {"trajectory": {"pa": [0.0, 0.0, 1.2], "pb": [0.0, 0.0, 1.2]}},
 }
@@ -54,18 +57,34 @@ def test_impossible_scenarios_complete_with_limits_and_say_where(tmp_path, capsy
         assert np.isfinite(m["ee_error_max_m"]) and np.isfinite(m["min_clearance_m"])
     assert metrics["pinv"]["ticks"] == 301
     assert "the task could not be met" in printed
-    if scenario == "obstacle_on_the_arm_at_start":
-        for name in ("weighted", "hierarchical"):
-            first = metrics[name]["events"][0]
-            assert first["kind"] == "collision" and first["tick"] == 0
-            # The obstacle's axis lies on the forearm's at the start (-11.3 cm, the deepest
-            # possible); the penetration never deepens and the arm gets out.
-            rows = list(csv.DictReader((out / f"timeseries_{name}.csv").open()))
-            clearance = [min(float(v) for k, v in row.items() if k.startswith("dist_")) for row in rows]
-            assert min(clearance) >= clearance[0] - 1e-3
-            assert clearance[-1] > 0
     if scenario in ("pb_out_of_reach", "fully_stretched", "obstacle_on_the_line"):
         assert any(e["kind"] == "tracking_lost" for e in metrics["weighted"]["events"])
+
+
+def test_an_obstacle_through_the_arm_at_the_start_is_refused_by_the_config_and_survived_by_the_loop(
+    tmp_path, capsys
+) -> None:
+    """A configuration that starts the arm inside an obstacle is bad input (one line, exit 2);
+    the loop itself, given that start anyway, completes and the QP controllers get out."""
+    config = {"name": "inside", "scene": SCENE, "periods": 1, "controllers": CONTROLLERS}
+    config["obstacles"] = {"obstacle_red": {"pos": [0.45, 0.0, 0.4]}}
+    path = tmp_path / "exp.yaml"
+    path.write_text(yaml.safe_dump(config))
+    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "start pose in collision" in err and "obstacle_red" in err
+    for cls in (WeightedQpController, HierarchicalQpController):
+        log = run_controller(
+            cls(DT, collision_limit={"min_distance": 0.01}),
+            report_trajectory(1),
+            obstacles={"obstacle_red": {"pos": [0.45, 0.0, 0.4]}},
+        )
+        assert_limits_hold_every_tick(log)
+        # The obstacle's axis lies on the forearm's at the start (-11.3 cm, the deepest
+        # possible); the penetration never deepens and the arm gets out.
+        clearance = log.distances.reshape(log.ticks, -1).min(axis=1)
+        assert clearance[0] < 0 and min(clearance) >= clearance[0] - 1e-3
+        assert clearance[-1] > 0
 
 
 class NaNAt(Controller):
