@@ -83,7 +83,7 @@ def load_recordings(results: Path, controllers: Sequence[str] | None = None) -> 
 def check_rendering(scene: Scene) -> None:
     """Raise RenderError now if no offscreen OpenGL context can be made, so that a run asked
     to render fails before it simulates, not after."""
-    FrameRenderer(scene, 16, 16, (np.zeros(3), np.zeros(3))).renderer.close()
+    FrameRenderer(scene, 16, 16, np.zeros((2, 3))).renderer.close()
 
 
 def _camera() -> mujoco.MjvCamera:

@@ -223,10 +223,14 @@ class QpStack:
 
     @classmethod
     def build(cls, scene: Scene, q0: np.ndarray, params: QpParams, dt: float) -> QpStack:
-        """Build every task and limit of ``params`` on one shared kinematic cache."""
+        """Build every task and limit of ``params`` (bound to ``scene``) on one shared
+        kinematic cache."""
+        # Bound here too, so that params not yet bound to this scene get its distance tasks.
+        params = dataclasses.replace(params, tasks=bind_tasks(params, scene, "<arguments>", ""))
         kinematics = Kinematics(scene, mink.Configuration(scene.model, q0), distance_cutoff(params))
         context = BuildContext(kinematics, dt, np.asarray(q0, dtype=float))
-        objectives = {name: spec.build(context) for name, spec in params.tasks.items()}
+        tasks = params.tasks
+        objectives = {name: spec.build(context) for name, spec in tasks.items()}
         box = JointBoxLimit(kinematics, params.velocity_limit, params.position_limit_gain)
         hard: list[mink.Limit] = []
         if params.collision_limit is not None:
