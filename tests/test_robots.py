@@ -249,6 +249,7 @@ def tiny_urdf() -> str:
 
 
 def test_a_urdf_robot_runs_from_yaml_with_a_body_point_and_ik_start(tmp_path) -> None:
+    """No keyframe in a URDF: the start pose is found by IK onto the path's first point."""
     (tmp_path / "tiny.urdf").write_text(tiny_urdf())
     (tmp_path / "tiny.yaml").write_text(
         """\
@@ -256,7 +257,6 @@ name: tiny
 robot:
   model: tiny.urdf
   end_effector: {body: bar3, offset: [0, 0, 0.15]}
-  start: {ik: true}
 periods: 2
 trajectory:
   type: waypoints
@@ -271,6 +271,8 @@ controllers:
     result = run_experiment(experiment)
     log = result.logs["weighted"]
     assert log.scene.nv == 4 and len(log.scene.arm_geom_ids) == 4  # the fixed base merges into the world
+    np.testing.assert_allclose(log.actual[0], [0.25, -0.1, 0.4], atol=1e-6)  # IK put the point there
+    assert [label for _, label in log.trajectory.arrivals()][0] == "P2"  # no approach leg was needed
     assert np.linalg.norm(log.error, axis=1).max() <= 1e-3
     assert result.metrics["weighted"]["task_met"], result.metrics["weighted"]["events"]
     assert log.distances.min() > 0.0
