@@ -11,6 +11,8 @@ from .controllers import (
     build_controller,
     register_controller,
 )
+from .paths import PathTrajectory, Trajectory, circle_path, waypoint_path
+from .robot import EndEffectorSpec, ObstacleSpec, RobotSpec, StartSpec
 from .scene import Scene
 from .simulate import RunLog, simulate
 from .state import Event, Reference, State
@@ -21,18 +23,26 @@ __all__ = [
     "CONTROLLER_TYPES",
     "TASK_TYPES",
     "Controller",
+    "EndEffectorSpec",
     "Event",
     "HierarchicalQpController",
     "LineTrajectory",
+    "ObstacleSpec",
+    "PathTrajectory",
     "PseudoinverseController",
     "Reference",
+    "RobotSpec",
     "RunLog",
     "Scene",
+    "StartSpec",
     "State",
     "TaskSpec",
+    "Trajectory",
     "WeightedQpController",
     "build_controller",
+    "circle_path",
     "register_controller",
     "register_task",
     "simulate",
+    "waypoint_path",
 ]
