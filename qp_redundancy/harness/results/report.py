@@ -47,8 +47,8 @@ def _run_sections(folder: Path) -> list[str]:
         parts += [
             "## Per period",
             "",
-            "Largest end-effector error and smallest clearance of each full PB -> PA -> PB cycle "
-            "(all periods in `per_period.csv`).",
+            "Largest end-effector error and smallest clearance of each full period of the path "
+            "(a PB -> PA -> PB cycle on the line; all periods in `per_period.csv`).",
             "",
             table,
             "",
