@@ -123,8 +123,18 @@ class Experiment:
             out["robot"]["model"] = str(self.scene_path)
         else:
             out.pop("robot")
-        out["controllers"] = {name: {"type": c.type, **plain(c.params)} for name, c in self.controllers.items()}
+        out["controllers"] = {name: _resolved_controller(c) for name, c in self.controllers.items()}
         return out
+
+
+def _resolved_controller(controller: ControllerConfig) -> dict[str, Any]:
+    """A controller's entry as run; default tasks it removed stay listed as ``null`` so that
+    the entry reads back the same."""
+    body = {"type": controller.type, **plain(controller.params)}
+    removed = getattr(controller.params, "removed_tasks", None)
+    if removed and isinstance(body.get("tasks"), dict):
+        body["tasks"].update({name: None for name in sorted(removed) if name not in body["tasks"]})
+    return body
 
 
 def resolve_scene(scene: str, config_dir: Path) -> Path:
