@@ -254,6 +254,8 @@ def declared_obstacles(model: mujoco.MjModel, declared: Mapping[str, str]) -> di
 
 
 def check_obstacle_geom(model: mujoco.MjModel, name: str, gid: int) -> None:
+    """Raise SceneError unless geom ``gid`` is a primitive of the world body (obstacles are
+    moved by writing their world position)."""
     if model.geom_bodyid[gid] != 0:
         raise SceneError(f"obstacle geom '{name}' must belong to the worldbody")
     if int(model.geom_type[gid]) not in PRIMITIVE_GEOMS:
