@@ -204,6 +204,22 @@ def test_a_waypoint_path_with_orientations_is_followed_through_every_waypoint() 
     final = rotation_angles(log, (twist @ start).as_matrix())
     t3 = int(round(log.trajectory.arrivals()[2][0] / log.dt))  # at P3, turned by 15 degrees
     assert final[t3] < 2e-3 and rotation_angles(log, start.as_matrix())[t3] == pytest.approx(np.deg2rad(15), abs=2e-3)
+    # The metric follows the path's orientation: the same angle, computed in the loop.
+    desired = [mink.SO3(wxyz=log.trajectory(t).orientation) for t in log.time]
+    independent = [np.linalg.norm((d.inverse() @ mink.SO3(wxyz=_quat(log, q))).log()) for d, q in zip(desired, log.q)]
+    np.testing.assert_allclose(log.orientation_error, independent, atol=1e-9)
+    assert posed.metrics["pose"]["ee_orientation_error_max_rad"] == pytest.approx(max(independent))
+    assert max(independent) < 2e-3
+    assert "ee_orientation_error_max_rad" not in result.metrics["hierarchical_qp"]  # no orientation on that path
+
+
+def _quat(log, q: np.ndarray) -> np.ndarray:
+    data = mujoco.MjData(log.scene.model)
+    data.qpos[:] = q
+    mujoco.mj_kinematics(log.scene.model, data)
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, data.site_xmat[log.scene.ee_site_id])
+    return quat
 
 
 @pytest.mark.parametrize(

@@ -39,6 +39,9 @@ class RunLog:
     velocity_limit: float | np.ndarray  # rad/s, one for all joints or one per joint
     events: list[Event] = field(default_factory=list)
     obstacle_positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))  # (ticks, obstacles, 3)
+    # End-effector orientation error (rad, angle of R_d^T R) on paths that give an orientation;
+    # NaN on ticks where the reference has none.
+    orientation_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
     interrupted: bool = False  # stopped early (Ctrl-C); the arrays hold the ticks done
 
     def truncate(self, ticks: int) -> None:
@@ -53,6 +56,7 @@ class RunLog:
             "limit_margin",
             "compute_us",
             "obstacle_positions",
+            "orientation_error",
         ):
             setattr(self, name, getattr(self, name)[:ticks])
 
@@ -64,6 +68,18 @@ class RunLog:
     def error(self) -> np.ndarray:
         """p_d - p per tick."""
         return self.desired - self.actual
+
+
+def orientation_error(desired_wxyz: np.ndarray, rotation: np.ndarray) -> float:
+    """The angle (rad) of R_d^T R, R_d the unit quaternion ``desired_wxyz`` (w, x, y, z) and
+    R the 3x3 rotation (row-major, 9 entries or 3x3): 2 atan2(|v|, |w|) of q_d^-1 q."""
+    actual = np.empty(4)
+    mujoco.mju_mat2Quat(actual, np.asarray(rotation, dtype=float).ravel())
+    inverse = np.empty(4)
+    mujoco.mju_negQuat(inverse, np.asarray(desired_wxyz, dtype=float))
+    relative = np.empty(4)
+    mujoco.mju_mulQuat(relative, inverse, actual)
+    return float(2.0 * np.arctan2(np.linalg.norm(relative[1:]), abs(relative[0])))
 
 
 def simulate(
@@ -129,6 +145,7 @@ def simulate(
         compute_us=np.empty(ticks),
         velocity_limit=velocity_limit,
         obstacle_positions=np.empty((ticks, n_obs, 3)),
+        orientation_error=np.full(ticks, np.nan),
     )
     data = mujoco.MjData(scene.model)  # the loop's own measurement, apart from the controller's
     lower, upper = scene.joint_lower, scene.joint_upper
@@ -163,6 +180,8 @@ def simulate(
             log.actual[tick] = data.site_xpos[scene.ee_site_id]
             log.distances[tick] = np.minimum(arm_obstacle_distances(scene, data, RECORD_RANGE), RECORD_RANGE)
             log.obstacle_positions[tick] = scene.model.geom_pos[obstacle_ids]
+            if reference.orientation is not None:
+                log.orientation_error[tick] = orientation_error(reference.orientation, data.site_xmat[scene.ee_site_id])
             log.limit_margin[tick] = np.minimum(q - lower, upper - q)
             log.compute_us[tick] = elapsed / 1e3
             system.apply(qdot, tick)

@@ -150,7 +150,12 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
             "min_clearance_by_obstacle_m": {name: float(d) for name, d in zip(log.scene.obstacle_ids, by_obstacle)},
             "obstacle_labels": dict(log.scene.obstacle_labels),
         }
+    orientation: dict[str, Any] = {}
+    given = log.orientation_error[np.isfinite(log.orientation_error)] if log.orientation_error.size else []
+    if len(given):  # only on paths that give an orientation
+        orientation = {"ee_orientation_error_max_rad": float(np.max(given))}
     return {
+        **orientation,
         "ee_error_max_m": float(error.max()),
         "ee_error_rms_m": float(np.sqrt(np.mean(error**2))),
         "endpoint_errors_m": [float(error[tick]) for tick, _ in arrivals],

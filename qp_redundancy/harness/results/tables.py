@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 from typing import Any
 
 from ...control.simulate import RunLog
@@ -14,6 +15,7 @@ SUMMARY_ROWS: list[tuple[str, str, float, str]] = [
     # (metric, label, scale, format)
     ("ee_error_max_m", "EE error max (mm)", 1e3, "{:.3f}"),
     ("ee_error_rms_m", "EE error RMS (mm)", 1e3, "{:.3f}"),
+    ("ee_orientation_error_max_rad", "EE orientation error max (deg)", 180 / math.pi, "{:.3f}"),
     ("endpoint_error_max_m", "EE error at PA/PB, max (mm)", 1e3, "{:.4f}"),
     ("min_clearance_m", "min clearance (cm)", 1e2, "{:.2f}"),
     ("min_clearance_by_obstacle_m", "min clearance {label} (cm)", 1e2, "{:.2f}"),  # a row per obstacle
