@@ -1,19 +1,17 @@
-"""Running a sweep's points in a process pool, each finished point cached at once."""
+"""Running a sweep's points through an engine (local pool or Ray), each finished point
+cached at once."""
 
 from __future__ import annotations
 
-import json
-import os
 import sys
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from .. import runner
 from ..config import Experiment
-from ..results.files import write_atomic
+from ..engine import Job, JobOutcome, run_jobs
 from .definition import Sweep
 
 
@@ -37,60 +35,29 @@ class SweepOutcome:
     interrupted: bool = False
 
 
-def _cache_path(out_dir: Path, key: str) -> Path:
-    return out_dir / "points" / f"{key}.json"
-
-
 def run_sweep(
     sweep: Sweep,
     out_dir: Path,
     workers: int | None = None,
     force: bool = False,
     progress: Callable[[int, int, SweepOutcome], None] | None = None,
+    engine: str = "local",
+    address: str | None = None,
 ) -> SweepOutcome:
-    """Run every point not already cached in ``out_dir``/points (unless ``force``), in a
-    process pool; each finished point is cached at once, so an interrupted sweep resumes."""
+    """Run every point not already cached in ``out_dir``/points (unless ``force``) on
+    ``engine`` (see :func:`~qp_redundancy.harness.engine.run_jobs`); each finished point is
+    cached at once, so an interrupted sweep resumes."""
     outcome = SweepOutcome(sweep)
-    pending: dict[str, Experiment] = {}
-    for point in sweep.points:
-        cache = _cache_path(out_dir, point.key)
-        if not force and cache.is_file():
-            outcome.metrics[point.key] = json.loads(cache.read_text())["metrics"]
-            outcome.cached += 1
-        else:
-            pending.setdefault(point.key, point.experiment)
-    total = len({p.key for p in sweep.points})
-    if progress:
-        progress(len(outcome.metrics), total, outcome)
-    if not pending:
-        return outcome
-    workers = workers or os.cpu_count() or 1
-    executor = ProcessPoolExecutor(max_workers=min(workers, len(pending)))
-    try:
-        futures = {executor.submit(_run_point, exp): key for key, exp in pending.items()}
-        remaining = set(futures)
-        while remaining:
-            done, remaining = wait(remaining, return_when=FIRST_COMPLETED)
-            for future in done:
-                key = futures[future]
-                try:
-                    metrics = future.result()
-                except KeyboardInterrupt:
-                    raise
-                except Exception as exc:  # a failing point is recorded; the sweep goes on
-                    outcome.errors[key] = f"{type(exc).__name__}: {exc}"
-                else:
-                    outcome.metrics[key] = metrics
-                    write_atomic(
-                        _cache_path(out_dir, key), json.dumps({"config": pending[key].resolved(), "metrics": metrics})
-                    )
-                if progress:
-                    progress(len(outcome.metrics) + len(outcome.errors), total, outcome)
-    except KeyboardInterrupt:
-        outcome.interrupted = True
-        executor.shutdown(wait=False, cancel_futures=True)
-        return outcome
-    executor.shutdown()
+
+    def report(jobs: JobOutcome, total: int) -> None:
+        outcome.metrics, outcome.errors, outcome.cached = jobs.results, jobs.errors, jobs.cached
+        if progress:
+            progress(jobs.done, total, outcome)
+
+    jobs = [Job(p.key, p.experiment, p.experiment.resolved()) for p in sweep.points]
+    done = run_jobs(jobs, _run_point, out_dir / "points", engine, workers, address, force, report)
+    outcome.metrics, outcome.errors, outcome.cached = done.results, done.errors, done.cached
+    outcome.interrupted = done.interrupted
     return outcome
 
 

@@ -1,0 +1,136 @@
+"""Jobs keyed by a hash, cached as JSON as soon as each finishes, run by an engine.
+
+A job is a picklable payload and a top-level worker function. Whatever the engine, a job
+whose cache file exists is read back instead of run (unless ``force``), every finished job
+is written at once (atomically), and a job that raises is recorded with its error and not
+cached, so the others go on and a re-run retries it. Ctrl-C stops the engine and returns
+what finished, marked ``interrupted``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ...errors import ConfigError
+from ..results.files import write_atomic
+
+ENGINES = ("local", "ray")
+
+Worker = Callable[[Any], Any]
+"""A top-level function of one payload returning a JSON-ready result."""
+
+Stream = Iterator[tuple[str, Any, BaseException | None]]
+"""What an engine yields per finished job: its key, its result, or the exception it raised."""
+
+
+@dataclass
+class Job:
+    """One unit of work: ``worker(payload)``, cached under ``key``, with ``config`` stored
+    beside its result so a cache file says what it holds."""
+
+    key: str
+    payload: Any
+    config: Any = None
+
+
+@dataclass
+class JobOutcome:
+    """Results per job key, errors per job key, how many came from the cache."""
+
+    results: dict[str, Any] = field(default_factory=dict)
+    errors: dict[str, str] = field(default_factory=dict)
+    cached: int = 0
+    interrupted: bool = False
+
+    @property
+    def done(self) -> int:
+        return len(self.results) + len(self.errors)
+
+
+def cache_path(cache_dir: Path, key: str) -> Path:
+    return Path(cache_dir) / f"{key}.json"
+
+
+def _engine_stream(
+    engine: str, worker: Worker, jobs: dict[str, Job], workers: int, address: str | None
+) -> tuple[Stream, Callable[[], None]]:
+    if engine == "local":
+        from .local import local_stream
+
+        return local_stream(worker, jobs, workers)
+    if engine == "ray":
+        from .ray_ import ray_stream
+
+        return ray_stream(worker, jobs, workers, address)
+    raise ConfigError("--engine", "--engine", f"expected one of {', '.join(ENGINES)}, got {engine!r}")
+
+
+def run_jobs(
+    jobs: list[Job],
+    worker: Worker,
+    cache_dir: Path,
+    engine: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    force: bool = False,
+    progress: Callable[[JobOutcome, int], None] | None = None,
+) -> JobOutcome:
+    """Run every job not cached in ``cache_dir`` (all of them with ``force``).
+
+    Args:
+        jobs: the jobs; equal keys are run once.
+        worker: top-level function ``worker(payload) -> result`` (JSON-ready).
+        cache_dir: where ``<key>.json`` files are read and written.
+        engine: ``local`` (a process pool) or ``ray`` (a Ray cluster, see :mod:`.ray_`).
+        workers: parallel workers (default: one per core; for Ray, the local instance's CPUs).
+        address: the Ray cluster to connect to (``ray`` only; default: start a local one).
+        force: recompute cached jobs.
+        progress: called with the outcome so far and the number of distinct jobs, after the
+            cache is read and after every finished job.
+
+    Returns:
+        The outcome; ``interrupted`` when Ctrl-C stopped it.
+
+    Raises:
+        ConfigError: an unknown engine.
+        EnvironmentProblem: the Ray engine without Ray installed, or no cluster at ``address``.
+    """
+    outcome = JobOutcome()
+    unique = {job.key: job for job in jobs}
+    pending: dict[str, Job] = {}
+    for key, job in unique.items():
+        path = cache_path(cache_dir, key)
+        if not force and path.is_file():
+            try:
+                outcome.results[key] = json.loads(path.read_text())["result"]
+                outcome.cached += 1
+                continue
+            except (ValueError, KeyError):  # a damaged or older cache file: recompute it
+                pass
+        pending[key] = job
+    if progress:
+        progress(outcome, len(unique))
+    if not pending:
+        return outcome
+    workers = max(1, min(workers or os.cpu_count() or 1, len(pending)))
+    stream, stop = _engine_stream(engine, worker, pending, workers, address)
+    try:
+        for key, result, error in stream:
+            if error is not None:
+                outcome.errors[key] = f"{type(error).__name__}: {error}"
+            else:
+                outcome.results[key] = result
+                text = json.dumps({"config": pending[key].config, "result": result}, default=str)
+                write_atomic(cache_path(cache_dir, key), text)
+            if progress:
+                progress(outcome, len(unique))
+    except KeyboardInterrupt:
+        outcome.interrupted = True
+    finally:
+        stop()
+    return outcome

@@ -1,0 +1,74 @@
+"""The Ray engine: the same jobs as tasks on a Ray cluster (``pip install qp-redundancy[ray]``).
+
+With an address it connects to that running cluster (every node needs this package
+installed, the same version); without one it starts a local Ray instance with ``workers``
+CPUs and stops it at the end. Each job is one task needing one CPU; results come back as
+they finish, so caching and resuming work as with the local pool.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+from ...errors import EnvironmentProblem
+
+if TYPE_CHECKING:
+    from .jobs import Job, Stream, Worker
+
+
+def _ray() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise EnvironmentProblem("--engine ray needs Ray: pip install 'qp-redundancy[ray]'") from None
+    return ray
+
+
+def ray_stream(
+    worker: Worker, jobs: dict[str, Job], workers: int, address: str | None
+) -> tuple[Stream, Callable[[], None]]:
+    """Submit every job as a Ray task; yield them as they finish.
+
+    Raises:
+        EnvironmentProblem: Ray is not installed or the cluster cannot be reached.
+    """
+    ray = _ray()
+    started = False
+    if not ray.is_initialized():
+        try:
+            if address:
+                ray.init(address=address, log_to_driver=False, logging_level="ERROR")
+            else:
+                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            raise EnvironmentProblem(
+                f"--engine ray: cannot start or reach Ray ({' '.join(str(exc).split())})"
+            ) from None
+        started = True
+    task = ray.remote(num_cpus=1, max_retries=0)(worker)
+    refs = {task.remote(job.payload): key for key, job in jobs.items()}
+
+    remaining = list(refs)
+
+    def stream() -> Stream:
+        nonlocal remaining
+        while remaining:
+            done, remaining = ray.wait(remaining, num_returns=1)
+            for ref in done:
+                try:
+                    result, error = ray.get(ref), None
+                except ray.exceptions.RayTaskError as exc:  # the job raised: its own exception
+                    cause = getattr(exc, "cause", None)
+                    result, error = None, cause if isinstance(cause, Exception) else exc
+                except ray.exceptions.RayError as exc:  # a worker died: recorded like a crash
+                    result, error = None, exc
+                yield refs[ref], result, error
+
+    def stop() -> None:
+        for ref in remaining:  # only what is still queued or running (after Ctrl-C)
+            ray.cancel(ref, force=True)
+        if started:
+            ray.shutdown()
+
+    return stream(), stop
