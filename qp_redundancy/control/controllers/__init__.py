@@ -6,6 +6,7 @@ from typing import Any
 
 from .base import CONTROLLER_TYPES, Controller, parse_controller, register_controller
 from .hierarchical_qp import HierarchicalQpController, HierarchicalQpParams
+from .mink_ik import MinkIkController, MinkIkParams
 from .pseudoinverse import PseudoinverseController, PseudoinverseParams
 from .qp_stack import QpController, QpParams
 from .weighted_qp import WeightedQpController, WeightedQpParams
@@ -30,6 +31,8 @@ __all__ = [
     "Controller",
     "HierarchicalQpController",
     "HierarchicalQpParams",
+    "MinkIkController",
+    "MinkIkParams",
     "PseudoinverseController",
     "PseudoinverseParams",
     "QpController",

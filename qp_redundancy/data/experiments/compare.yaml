@@ -34,3 +34,5 @@ controllers:
       keep_red: {type: obstacle_distance, obstacle: obstacle_red, mode: inequality, min_distance: 0.03}
       keep_green: {type: obstacle_distance, obstacle: obstacle_green, mode: inequality, min_distance: 0.03}
     levels: [[keep_red, keep_green], [ee], [avoid_red, avoid_green], [posture]]
+  mink_ik:
+    type: mink_ik              # plain mink.solve_ik: FrameTask, PostureTask, mink's own limits (daqp)
