@@ -62,14 +62,45 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>/)")
     sweep.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
     sweep.add_argument("--force", action="store_true", help="recompute points already in the cache")
+    _engine_arguments(sweep)
+    benchmark = commands.add_parser("benchmark", help="run every controller of a base experiment on random scenes")
+    benchmark.add_argument("config", type=Path, help="benchmark suite YAML, or the name of a shipped one")
+    benchmark.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY.PATH=VALUE",
+        help="override a value of the base experiment; repeatable",
+    )
+    benchmark.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>/)")
+    benchmark.add_argument("--workers", type=int, default=None, help="parallel workers (default: one per core)")
+    benchmark.add_argument("--force", action="store_true", help="recompute scenes already in the cache")
+    _engine_arguments(benchmark)
     report = commands.add_parser("report", help="(re)write report.md of a results folder")
-    report.add_argument("results", type=Path, help="a folder written by run or sweep")
+    report.add_argument("results", type=Path, help="a folder written by run, sweep or benchmark")
     bench = commands.add_parser("bench", help="time the controllers of an experiment (default: the comparison)")
     bench.add_argument("config", type=Path, nargs="?", default=Path("compare"), help="experiment YAML or name")
     bench.add_argument("--ticks", type=int, default=None, help="ticks to time (default: the whole run)")
     bench.add_argument("--json", type=Path, default=None, help="also write every figure to this JSON file")
     commands.add_parser("experiments", help="list the experiments shipped with the package")
     return parser
+
+
+def _engine_arguments(command: argparse.ArgumentParser) -> None:
+    command.add_argument(
+        "--engine", choices=("local", "ray"), default="local", help="local process pool (default) or a Ray cluster"
+    )
+    command.add_argument(
+        "--address", default=None, help="Ray cluster to connect to (--engine ray; default: start a local instance)"
+    )
+
+
+def _check_workers(args: argparse.Namespace) -> None:
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers", "--workers", f"expected a positive number of workers, got {args.workers}")
+    if args.address is not None and args.engine != "ray":
+        raise ConfigError("--address", "--address", "only meaningful with --engine ray")
 
 
 def _experiments(args: argparse.Namespace) -> int:
@@ -132,14 +163,30 @@ def _replay(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     from .harness.sweep import load_sweep, print_progress, run_sweep, write_sweep_results
 
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError("--workers", "--workers", f"expected a positive number of workers, got {args.workers}")
+    _check_workers(args)
     sweep = load_sweep(find_config(args.config), args.overrides)
     out_dir = args.out or Path("results") / sweep.name
-    outcome = run_sweep(sweep, out_dir, args.workers, args.force, print_progress)
+    outcome = run_sweep(sweep, out_dir, args.workers, args.force, print_progress, args.engine, args.address)
     markdown = write_sweep_results(outcome, out_dir)
     print(markdown)
     print(f"results written to {out_dir}/", file=sys.stderr)
+    return 130 if outcome.interrupted else 0
+
+
+def _benchmark(args: argparse.Namespace) -> int:
+    import time
+
+    from .harness.benchmark import load_suite, print_progress, run_benchmark, write_benchmark_results
+
+    _check_workers(args)
+    started = time.perf_counter()
+    suite = load_suite(find_config(args.config), args.overrides)
+    out_dir = args.out or Path("results") / suite.name
+    outcome = run_benchmark(suite, out_dir, args.engine, args.workers, args.address, args.force, print_progress)
+    wall_time_s = time.perf_counter() - started
+    markdown = write_benchmark_results(outcome, out_dir, wall_time_s)
+    print(markdown)
+    print(f"results written to {out_dir}/ (wall time {wall_time_s:.0f} s)", file=sys.stderr)
     return 130 if outcome.interrupted else 0
 
 
@@ -175,6 +222,7 @@ def main(argv: list[str] | None = None) -> int:
         commands = {
             "run": _run,
             "sweep": _sweep,
+            "benchmark": _benchmark,
             "report": _report,
             "bench": _bench,
             "render": _render,

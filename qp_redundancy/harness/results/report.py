@@ -82,6 +82,17 @@ def _sweep_sections(folder: Path) -> list[str]:
     return parts
 
 
+def _benchmark_sections(folder: Path) -> list[str]:
+    document = json.loads((folder / "benchmark.json").read_text())
+    parts = [(folder / "summary.md").read_text().strip(), ""]
+    parts += [f"Engine `{document['engine']}`, wall time {document['wall_time_s']:.0f} s (this invocation).", ""]
+    plots = [p for p in ("success_vs_ceiling.png", "clearance.png") if (folder / p).exists()]
+    parts += ["## Plots", ""] + [f"![{p}]({p})" for p in plots] + [""]
+    for title, key in (("Suite definition", "suite"), ("Base configuration", "base")):
+        parts += [f"## {title}", "", "```yaml", yaml.safe_dump(document[key], sort_keys=False).strip(), "```", ""]
+    return parts
+
+
 def render_report(folder: Path) -> str:
     """The text of ``folder``/report.md for a run folder (metrics.json) or a sweep folder."""
     folder = Path(folder)
@@ -89,8 +100,10 @@ def render_report(folder: Path) -> str:
         parts = _run_sections(folder)
     elif (folder / "sweep.json").is_file():
         parts = _sweep_sections(folder)
+    elif (folder / "benchmark.json").is_file():
+        parts = _benchmark_sections(folder)
     else:
-        raise ResultsError(f"{folder}: no metrics.json or sweep.json: not a results folder")
+        raise ResultsError(f"{folder}: no metrics.json, sweep.json or benchmark.json: not a results folder")
     stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     parts += ["## Environment", "", f"Report written {stamp}.", "", *environment_lines(), ""]
     return "\n".join(parts)

@@ -24,7 +24,7 @@ TABLE_METRICS = [
 ]
 
 
-def _flat_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
+def flat_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
     flat = {k: v for k, v in metrics.items() if isinstance(v, (int, float))}
     flat["endpoint_error_max_m"] = max(metrics.get("endpoint_errors_m") or [float("nan")])
     for name, value in metrics.get("min_clearance_by_obstacle_m", {}).items():
@@ -49,7 +49,7 @@ def sweep_rows(outcome: SweepOutcome) -> list[dict[str, Any]]:
         for name, metrics in outcome.metrics[point.key].items():
             kind = point.experiment.controllers[name].type
             rows.append(
-                {**base, "controller": name, "type": kind, "status": "ok", "error": "", **_flat_metrics(metrics)}
+                {**base, "controller": name, "type": kind, "status": "ok", "error": "", **flat_metrics(metrics)}
             )
     return rows
 

@@ -1,0 +1,222 @@
+"""Benchmark suites: a base experiment, a seed, a number of scenes and distributions over
+dotted config keys; every scene validated, screened and identified by a hash up front."""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..._version import __version__
+from ...errors import ConfigError
+from ..config import Experiment, apply_overrides, experiment_from_dict, read_yaml, set_path
+from ..runner import build_scene
+from .feasibility import clearance
+from .sampling import Distribution, draw, parse_distributions
+
+SUITE_KEYS = {"name", "base", "seed", "scenes", "set", "sample", "reject", "feasibility"}
+REJECT_KINDS = ("start_collision",)
+FEASIBILITY_KEYS = {"points", "starts", "seed"}
+MAX_DRAWS_PER_SCENE = 20  # candidates drawn per accepted scene before a suite is called impossible
+
+
+@dataclass(frozen=True)
+class FeasibilitySettings:
+    """The ceiling's search: ``points`` evenly spaced on PA-PB (ends included), ``starts``
+    local solves per point, the seed of the random starts."""
+
+    points: int = 21
+    starts: int = 4
+    seed: int = 0
+
+
+@dataclass
+class BenchmarkScene:
+    """One accepted scene: its candidate index, sampled values, the ``--set`` strings that
+    reproduce it from the base, the validated experiment and the start clearance (m)."""
+
+    index: int
+    values: dict[str, Any]
+    overrides: list[str]
+    experiment: Experiment
+    start_clearance_m: float
+    key: str = ""
+
+
+@dataclass
+class Suite:
+    """A validated suite file and its accepted scenes."""
+
+    name: str
+    source: str
+    definition: dict[str, Any]
+    base_path: Path
+    base_raw: dict[str, Any]
+    seed: int
+    distributions: list[Distribution]
+    reject: list[str]
+    feasibility: FeasibilitySettings | None
+    scenes: list[BenchmarkScene] = field(default_factory=list)
+    rejected: int = 0
+
+    @property
+    def sampled_keys(self) -> list[str]:
+        return [d.key for d in self.distributions]
+
+
+def set_string(key: str, value: Any) -> str:
+    """``KEY=VALUE`` with VALUE in flow YAML (JSON) that reads back as exactly ``value``."""
+    return f"{key}={json.dumps(value)}"
+
+
+def scene_files_digest(path: Path) -> str:
+    """SHA-256 over the scene file and every file it includes (``<include file=...>``),
+    recursively: a scene's identity is its contents, not its name."""
+    digest = hashlib.sha256()
+    seen: set[Path] = set()
+    pending = [Path(path).resolve()]
+    while pending:
+        current = pending.pop(0)
+        if current in seen or not current.is_file():
+            continue
+        seen.add(current)
+        data = current.read_bytes()
+        digest.update(current.name.encode() + b"\0" + data)
+        for name in re.findall(rb'<include\s+file\s*=\s*"([^"]+)"', data):
+            pending.append((current.parent / name.decode()).resolve())
+    return digest.hexdigest()
+
+
+def scene_hash(experiment: Experiment, feasibility: FeasibilitySettings | None) -> str:
+    """Identity of a scene's job: resolved configuration, scene files' contents, ceiling
+    settings and this package's version."""
+    document = {
+        "config": experiment.resolved(),
+        "scene_files": scene_files_digest(experiment.scene_path),
+        "feasibility": None if feasibility is None else feasibility.__dict__,
+        "version": __version__,
+    }
+    text = json.dumps(document, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def ee_position(model: mujoco.MjModel, site_id: int, q: ArrayLike) -> np.ndarray:
+    """The site's world position (m) at joint positions ``q``."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = np.asarray(q, dtype=float)
+    mujoco.mj_kinematics(model, data)
+    return np.asarray(data.site_xpos[site_id]).copy()
+
+
+def _int(raw: dict[str, Any], key: str, default: int | None, source: str, minimum: int) -> int:
+    value = raw.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ConfigError(source, key, f"expected an integer >= {minimum}, got {value!r}")
+    return value
+
+
+def _feasibility(raw: Any, source: str) -> FeasibilitySettings | None:
+    if raw is None or raw is False:
+        return None
+    if raw is True:
+        return FeasibilitySettings()
+    if not isinstance(raw, dict) or set(raw) - FEASIBILITY_KEYS:
+        raise ConfigError(source, "feasibility", f"expected true, false or a mapping of {sorted(FEASIBILITY_KEYS)}")
+    settings = FeasibilitySettings(
+        **{k: _int(raw, k, None, f"{source}: feasibility", 1 if k != "seed" else 0) for k in raw}
+    )
+    if settings.points < 2:
+        raise ConfigError(source, "feasibility.points", "expected at least 2 points (PA and PB)")
+    return settings
+
+
+def load_suite(path: str | Path, overrides: list[str] | None = None) -> Suite:
+    """Read a suite file, draw its scenes and validate and screen each one.
+
+    Candidates are drawn in index order until ``scenes`` are accepted; a candidate whose
+    start pose already touches an obstacle (``reject: [start_collision]``) is dropped and
+    counted. Unless the suite sets or samples ``trajectory.start``, each scene's first leg
+    starts at the end effector's position in the robot's start pose.
+
+    Raises:
+        ConfigError: anything wrong in the suite, its base or a scene, or too few scenes
+            accepted after ``MAX_DRAWS_PER_SCENE`` draws per scene.
+    """
+    path = Path(path)
+    source = str(path)
+    raw = read_yaml(path)
+    if not isinstance(raw, dict):
+        raise ConfigError(source, "", "expected a mapping with base, seed, scenes and sample")
+    for key in raw:
+        if key not in SUITE_KEYS:
+            raise ConfigError(source, str(key), f"unknown key; expected one of {', '.join(sorted(SUITE_KEYS))}")
+    if not isinstance(raw.get("base"), str):
+        raise ConfigError(source, "base", "expected the path of a base experiment file")
+    base_path = Path(raw["base"]) if Path(raw["base"]).is_absolute() else path.parent / raw["base"]
+    base_raw = read_yaml(base_path)
+    if not isinstance(base_raw, dict):
+        raise ConfigError(str(base_path), "", "expected a mapping of experiment keys")
+    fixed = [set_string(str(k), v) for k, v in (raw.get("set") or {}).items()] + list(overrides or [])
+    apply_overrides(base_raw, fixed, source)
+    reject = raw.get("reject") or []
+    if not isinstance(reject, list) or any(r not in REJECT_KINDS for r in reject):
+        raise ConfigError(source, "reject", f"expected a list of {', '.join(REJECT_KINDS)}, got {reject!r}")
+    suite = Suite(
+        name=str(raw.get("name") or path.stem),
+        source=source,
+        definition=raw,
+        base_path=base_path,
+        base_raw=base_raw,
+        seed=_int(raw, "seed", 0, source, 0),
+        distributions=parse_distributions(raw.get("sample"), source),
+        reject=list(reject),
+        feasibility=_feasibility(raw.get("feasibility"), source),
+    )
+    wanted = _int(raw, "scenes", None, source, 1)
+    set_start = any(k == "trajectory.start" for k in [*(raw.get("set") or {}), *suite.sampled_keys])
+    index = 0
+    while len(suite.scenes) < wanted:
+        if index >= MAX_DRAWS_PER_SCENE * wanted:
+            raise ConfigError(
+                source, "reject", f"only {len(suite.scenes)} of {wanted} scenes accepted after {index} draws"
+            )
+        scene = _candidate(suite, fixed, index, set_start)
+        index += 1
+        if scene is None:
+            suite.rejected += 1
+        else:
+            suite.scenes.append(scene)
+    return suite
+
+
+def _candidate(suite: Suite, fixed: list[str], index: int, set_start: bool) -> BenchmarkScene | None:
+    values = draw(suite.distributions, suite.seed, index)
+    config = copy.deepcopy(suite.base_raw)
+    label = f"{suite.source} [scene {index}]"
+    for key, value in values.items():
+        set_path(config, key, value, label)
+    experiment = experiment_from_dict(config, label, suite.base_path.parent)
+    scene = build_scene(experiment)
+    obstacles = list(scene.obstacle_ids.values())
+    start_clearance = (
+        clearance(scene.model, [int(g) for g in scene.arm_geom_ids], obstacles, scene.q0) if obstacles else float("inf")
+    )
+    if "start_collision" in suite.reject and start_clearance <= 0.0:
+        return None
+    overrides = [*fixed, *(set_string(k, v) for k, v in values.items())]
+    if not set_start:
+        start = [round(float(x), 6) for x in ee_position(scene.model, scene.ee_site_id, scene.q0)]
+        set_path(config, "trajectory.start", start, label)
+        experiment = experiment_from_dict(config, label, suite.base_path.parent)
+        overrides.append(set_string("trajectory.start", start))
+    found = BenchmarkScene(index, values, overrides, experiment, float(start_clearance))
+    found.key = scene_hash(experiment, suite.feasibility)
+    return found
