@@ -46,6 +46,7 @@ def test_bench_command_prints_and_writes_every_figure(tmp_path, capsys) -> None:
         "weighted_qp",
         "hierarchical_qp",
         "safety_first_qp",
+        "mink_ik",
     }
     for row in figures["controllers"].values():
         assert row["median_us"] > 0 and row["p99_us"] >= row["median_us"]

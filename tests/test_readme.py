@@ -43,4 +43,12 @@ def test_readme_yaml_examples_are_valid(tmp_path) -> None:
     (tmp_path / "sweep.yaml").write_text(yaml.safe_dump(sweep))
     assert len(load_sweep(tmp_path / "sweep.yaml").points) == 10
     for block in others:
-        experiment_from_dict(yaml.safe_load(block), "README.md", ROOT)
+        document = yaml.safe_load(block)
+        if "sample" in document:  # a benchmark suite: drawn and screened (a few scenes)
+            from qp_redundancy.harness.benchmark import load_suite
+
+            document.update(base=str(ROOT / "experiments" / document["base"]), scenes=3)
+            (tmp_path / "suite.yaml").write_text(yaml.safe_dump(document))
+            assert len(load_suite(tmp_path / "suite.yaml").scenes) == 3
+            continue
+        experiment_from_dict(document, "README.md", ROOT)

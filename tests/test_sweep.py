@@ -140,3 +140,20 @@ def test_sweep_command_writes_tables_plots_and_report(tmp_path, capsys) -> None:
     assert "![sweep_k1.png](sweep_k1.png)" in report and "## Environment" in report and "mujoco" in report
     assert json.loads((out / "sweep.json").read_text())["partial"] is False
     assert main(["report", str(out)]) == 0
+
+
+def test_sweep_on_the_ray_engine_gives_the_local_metrics(tmp_path) -> None:
+    pytest.importorskip("ray")
+    path = write_sweep(tmp_path, {"grid": {"controllers.*.k1": [100, 150]}})
+    local = run_sweep(load_sweep(path), tmp_path / "local", workers=2)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "ray"), "--workers", "2", "--engine", "ray"]) == 0
+    on_ray = run_sweep(load_sweep(path), tmp_path / "ray", workers=2)  # read back from the Ray run's cache
+    assert on_ray.cached == 2
+
+    def comparable(metrics):
+        timing = ("tick_time_median_us", "tick_time_p99_us")
+        return {
+            k: {n: {m: v for m, v in c.items() if m not in timing} for n, c in p.items()} for k, p in metrics.items()
+        }
+
+    assert comparable(on_ray.metrics) == comparable(local.metrics)

@@ -9,6 +9,7 @@ what finished, marked ``interrupted``.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from collections.abc import Callable, Iterator
@@ -54,6 +55,19 @@ class JobOutcome:
 
 def cache_path(cache_dir: Path, key: str) -> Path:
     return Path(cache_dir) / f"{key}.json"
+
+
+def single_threaded(worker: Worker, payload: Any) -> Any:
+    """``worker(payload)`` with the BLAS and OpenMP thread pools limited to one thread.
+
+    Each job has a core of its own already; and a multi-threaded BLAS sums in an order that
+    depends on its thread count, which would make the last bits of results (the ceiling's
+    SLSQP, for one) depend on the engine and the machine rather than on the job alone.
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return worker(payload)
 
 
 def _engine_stream(
@@ -118,7 +132,7 @@ def run_jobs(
     if not pending:
         return outcome
     workers = max(1, min(workers or os.cpu_count() or 1, len(pending)))
-    stream, stop = _engine_stream(engine, worker, pending, workers, address)
+    stream, stop = _engine_stream(engine, functools.partial(single_threaded, worker), pending, workers, address)
     try:
         for key, result, error in stream:
             if error is not None:

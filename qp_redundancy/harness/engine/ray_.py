@@ -25,6 +25,11 @@ def _ray() -> Any:
     return ray
 
 
+def _apply(worker: Worker, payload: Any) -> Any:
+    """The Ray task: ``worker(payload)`` (a Ray task must be a plain function)."""
+    return worker(payload)
+
+
 def ray_stream(
     worker: Worker, jobs: dict[str, Job], workers: int, address: str | None
 ) -> tuple[Stream, Callable[[], None]]:
@@ -46,8 +51,8 @@ def ray_stream(
                 f"--engine ray: cannot start or reach Ray ({' '.join(str(exc).split())})"
             ) from None
         started = True
-    task = ray.remote(num_cpus=1, max_retries=0)(worker)
-    refs = {task.remote(job.payload): key for key, job in jobs.items()}
+    task = ray.remote(num_cpus=1, max_retries=0)(_apply)
+    refs = {task.remote(worker, job.payload): key for key, job in jobs.items()}
 
     remaining = list(refs)
 
