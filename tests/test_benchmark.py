@@ -101,6 +101,8 @@ def test_scenes_whose_start_pose_touches_an_obstacle_are_rejected(tmp_path) -> N
         ({"reject": ["everything"]}, "reject"),
         ({"scenes": 0}, "scenes"),
         ({"sceens": 3}, "sceens"),
+        ({"feasibility": {"starts": 0}}, "feasibility.starts"),
+        ({"feasibility": {"points": 1}}, "feasibility.points"),
         ({"sample": {"obstacles.obstacle_red.radius": {"uniform": [-0.1, -0.05]}}}, "obstacles.obstacle_red.radius"),
     ],
 )

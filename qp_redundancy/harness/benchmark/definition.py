@@ -116,10 +116,10 @@ def ee_position(model: mujoco.MjModel, site_id: int, q: ArrayLike) -> np.ndarray
     return np.asarray(data.site_xpos[site_id]).copy()
 
 
-def _int(raw: dict[str, Any], key: str, default: int | None, source: str, minimum: int) -> int:
+def _int(raw: dict[str, Any], key: str, default: int | None, source: str, minimum: int, where: str = "") -> int:
     value = raw.get(key, default)
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ConfigError(source, key, f"expected an integer >= {minimum}, got {value!r}")
+        raise ConfigError(source, f"{where}{key}", f"expected an integer >= {minimum}, got {value!r}")
     return value
 
 
@@ -131,7 +131,7 @@ def _feasibility(raw: Any, source: str) -> FeasibilitySettings | None:
     if not isinstance(raw, dict) or set(raw) - FEASIBILITY_KEYS:
         raise ConfigError(source, "feasibility", f"expected true, false or a mapping of {sorted(FEASIBILITY_KEYS)}")
     settings = FeasibilitySettings(
-        **{k: _int(raw, k, None, f"{source}: feasibility", 1 if k != "seed" else 0) for k in raw}
+        **{k: _int(raw, k, None, source, 1 if k != "seed" else 0, "feasibility.") for k in raw}
     )
     if settings.points < 2:
         raise ConfigError(source, "feasibility.points", "expected at least 2 points (PA and PB)")
