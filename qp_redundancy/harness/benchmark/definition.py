@@ -138,6 +138,11 @@ def _feasibility(raw: Any, source: str) -> FeasibilitySettings | None:
     return settings
 
 
+def _path_type(raw: dict[str, Any]) -> str:
+    trajectory = raw.get("trajectory")
+    return str(trajectory.get("type", "line")) if isinstance(trajectory, dict) else "line"
+
+
 def load_suite(path: str | Path, overrides: list[str] | None = None) -> Suite:
     """Read a suite file, draw its scenes and validate and screen each one.
 
@@ -180,6 +185,8 @@ def load_suite(path: str | Path, overrides: list[str] | None = None) -> Suite:
         reject=list(reject),
         feasibility=_feasibility(raw.get("feasibility"), source),
     )
+    if suite.feasibility is not None and _path_type(base_raw) != "line":
+        raise ConfigError(source, "feasibility", "the feasibility ceiling is computed for line paths only")
     wanted = _int(raw, "scenes", None, source, 1)
     set_start = any(k == "trajectory.start" for k in [*(raw.get("set") or {}), *suite.sampled_keys])
     index = 0
@@ -203,7 +210,8 @@ def _candidate(suite: Suite, fixed: list[str], index: int, set_start: bool) -> B
     label = f"{suite.source} [scene {index}]"
     for key, value in values.items():
         set_path(config, key, value, label)
-    experiment = experiment_from_dict(config, label, suite.base_path.parent)
+    # The start pose is screened here (rejected or kept, as the suite says), not refused.
+    experiment = experiment_from_dict(config, label, suite.base_path.parent, check_start=False)
     scene = build_scene(experiment)
     obstacles = list(scene.obstacle_ids.values())
     start_clearance = (
@@ -215,7 +223,7 @@ def _candidate(suite: Suite, fixed: list[str], index: int, set_start: bool) -> B
     if not set_start:
         start = [round(float(x), 6) for x in ee_position(scene.model, scene.ee_site_id, scene.q0)]
         set_path(config, "trajectory.start", start, label)
-        experiment = experiment_from_dict(config, label, suite.base_path.parent)
+        experiment = experiment_from_dict(config, label, suite.base_path.parent, check_start=False)
         overrides.append(set_string("trajectory.start", start))
     found = BenchmarkScene(index, values, overrides, experiment, float(start_clearance))
     found.key = scene_hash(experiment, suite.feasibility)

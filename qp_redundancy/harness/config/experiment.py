@@ -200,8 +200,13 @@ def _check_dynamic(experiment: Experiment, scene: Scene, source: str) -> None:
         )
 
 
-def experiment_from_dict(raw: Any, source: str = "<dict>", config_dir: Path | None = None) -> Experiment:
+def experiment_from_dict(
+    raw: Any, source: str = "<dict>", config_dir: Path | None = None, check_start: bool = True
+) -> Experiment:
     """A validated :class:`Experiment` from a raw mapping (as loaded from YAML).
+
+    ``check_start=False`` leaves out the start-pose check (joint ranges, no obstacle
+    touched), for callers that screen start poses themselves (benchmark suites).
 
     Raises:
         ConfigError: anything wrong in the mapping, its scene or its controllers.
@@ -240,7 +245,8 @@ def experiment_from_dict(raw: Any, source: str = "<dict>", config_dir: Path | No
             )
     apply_obstacle_config(experiment, scene, at_start=True)
     try:
-        scene.check_start()
+        if check_start:
+            scene.check_start()
     except SceneError as exc:
         raise ConfigError(source, "robot.start" if experiment.robot is not None else model_key, str(exc)) from None
     if experiment.simulation == "dynamic":
