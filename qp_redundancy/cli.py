@@ -11,8 +11,10 @@ import logging
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 from ._version import __version__
+from .cli_help import DESCRIPTION, EXAMPLES, controller_defaults_yaml, experiments_listing, subcommand
 from .errors import ConfigError, InputError, QpRedundancyError
 from .harness.config import builtin_experiments, find_config, load_experiment
 
@@ -21,10 +23,15 @@ EXIT_ENVIRONMENT = 1
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="qp-redundancy", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="qp-redundancy",
+        description=DESCRIPTION,
+        epilog=EXAMPLES[""],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--version", action="version", version=f"qp-redundancy {__version__}")
-    commands = parser.add_subparsers(dest="command", required=True)
-    run = commands.add_parser("run", help="run every controller of an experiment file")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    run = subcommand(commands, "run", "run every controller of an experiment file")
     run.add_argument("config", type=Path, help="experiment YAML, or the name of a shipped experiment")
     run.add_argument(
         "--set",
@@ -35,9 +42,9 @@ def _parser() -> argparse.ArgumentParser:
         help="override a config value (YAML syntax); repeatable",
     )
     run.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>/)")
-    run.add_argument("--quiet", action="store_true", help="print only the summary")
+    _verbosity_options(run)
     run.add_argument("--render", action="store_true", help="also write replay.mp4 into the results")
-    render = commands.add_parser("render", help="write a video (or a frame) of a recorded run")
+    render = subcommand(commands, "render", "write a video (or a frame) of a recorded run")
     render.add_argument("results", type=Path, help="a folder written by run")
     render.add_argument("--controller", action="append", default=None, help="only this controller; repeatable")
     render.add_argument("--out", type=Path, default=None, help="output file (default RESULTS/replay.mp4)")
@@ -45,12 +52,12 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--side-by-side", action="store_true", help="controllers side by side, not one after another")
     render.add_argument("--seconds", type=float, default=None, help="only the first SECONDS of each run")
     render.add_argument("--frame", type=float, default=None, metavar="T", help="a PNG of the instant T (s) instead")
-    replay = commands.add_parser("replay", help="play a recorded run in MuJoCo's viewer (needs a display)")
-    replay.add_argument("results", type=Path)
-    replay.add_argument("--controller", default=None)
-    replay.add_argument("--speed", type=float, default=1.0)
-    sweep = commands.add_parser("sweep", help="run a parameter sweep over a base experiment")
-    sweep.add_argument("config", type=Path, help="sweep YAML")
+    replay = subcommand(commands, "replay", "play a recorded run in MuJoCo's viewer (needs a display)")
+    replay.add_argument("results", type=Path, help="a folder written by run")
+    replay.add_argument("--controller", default=None, help="only this controller (default: each in turn)")
+    replay.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time (default 1)")
+    sweep = subcommand(commands, "sweep", "run a parameter sweep over a base experiment")
+    sweep.add_argument("config", type=Path, help="sweep YAML, or the name of a shipped sweep")
     sweep.add_argument(
         "--set",
         dest="overrides",
@@ -63,7 +70,7 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
     sweep.add_argument("--force", action="store_true", help="recompute points already in the cache")
     _engine_arguments(sweep)
-    benchmark = commands.add_parser("benchmark", help="run every controller of a base experiment on random scenes")
+    benchmark = subcommand(commands, "benchmark", "run every controller of a base experiment on random scenes")
     benchmark.add_argument("config", type=Path, help="benchmark suite YAML, or the name of a shipped one")
     benchmark.add_argument(
         "--set",
@@ -77,13 +84,16 @@ def _parser() -> argparse.ArgumentParser:
     benchmark.add_argument("--workers", type=int, default=None, help="parallel workers (default: one per core)")
     benchmark.add_argument("--force", action="store_true", help="recompute scenes already in the cache")
     _engine_arguments(benchmark)
-    report = commands.add_parser("report", help="(re)write report.md of a results folder")
+    report = subcommand(commands, "report", "(re)write report.md of a results folder")
     report.add_argument("results", type=Path, help="a folder written by run, sweep or benchmark")
-    bench = commands.add_parser("bench", help="time the controllers of an experiment (default: the comparison)")
+    bench = subcommand(commands, "bench", "time the controllers of an experiment (default: the comparison)")
     bench.add_argument("config", type=Path, nargs="?", default=Path("compare"), help="experiment YAML or name")
     bench.add_argument("--ticks", type=int, default=None, help="ticks to time (default: the whole run)")
     bench.add_argument("--json", type=Path, default=None, help="also write every figure to this JSON file")
-    commands.add_parser("experiments", help="list the experiments shipped with the package")
+    subcommand(commands, "experiments", "list the experiments shipped with the package")
+    defaults = subcommand(commands, "defaults", "print a controller type's parameters as YAML, ready to paste")
+    defaults.add_argument("type", metavar="TYPE", help="a controller type (pseudoinverse, weighted_qp, ...)")
+    defaults.add_argument("--name", default=None, help="the controller's name in the YAML (default: TYPE)")
     return parser
 
 
@@ -103,14 +113,27 @@ def _check_workers(args: argparse.Namespace) -> None:
         raise ConfigError("--address", "--address", "only meaningful with --engine ray")
 
 
+def _verbosity_options(command: argparse.ArgumentParser) -> None:
+    """-q / -v: what a run prints besides the table (see :func:`_print_run`)."""
+    group = command.add_mutually_exclusive_group()
+    group.add_argument("-q", "--quiet", action="store_true", help="print only errors and the results folder")
+    group.add_argument(
+        "-v", "--verbose", action="store_true", help="also every arrival at PA / PB and every event, as they happen"
+    )
+
+
 def _experiments(args: argparse.Namespace) -> int:
-    for name, path in builtin_experiments().items():
-        first = next((line for line in path.read_text().splitlines() if line.startswith("#")), "# ")
-        print(f"{name:<20} {first.lstrip('# ').strip()}")
+    print(experiments_listing(builtin_experiments()))
+    return 0
+
+
+def _defaults(args: argparse.Namespace) -> int:
+    print(controller_defaults_yaml(args.type, args.name), end="")
     return 0
 
 
 def _run(args: argparse.Namespace) -> int:
+    from .harness.progress import Progress
     from .harness.runner import default_out_dir, run_experiment, save_result
 
     experiment = load_experiment(args.config, args.overrides)
@@ -120,34 +143,68 @@ def _run(args: argparse.Namespace) -> int:
 
         check_rendering(Scene.load(experiment.scene_path))
     out_dir = args.out or default_out_dir(experiment)
-    progress = None if args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
-    result = run_experiment(experiment, progress)
+    result = run_experiment(experiment, Progress(enabled=not args.quiet))
     if not result.metrics:
         print("interrupted before any controller finished; nothing written", file=sys.stderr)
         return 130
-    summary = save_result(result, out_dir)
-    print(summary)
-    print(f"results written to {out_dir}/", file=sys.stderr)
+    replaced = _replaced(out_dir)
+    summary = save_result(result, out_dir, ["qp-redundancy", *args.argv])
+    _print_run(result.metrics, summary, out_dir, replaced, args.quiet, args.verbose)
     if args.render and not result.interrupted:
         from .errors import RenderError
         from .harness.render import render_video
 
         try:
-            print(f"video written to {render_video(out_dir)}", file=sys.stderr)
+            video = render_video(out_dir, progress=Progress(enabled=not args.quiet))
+            print(f"video written to {video}", file=sys.stderr)
         except RenderError as exc:
             print(f"no video: {exc}", file=sys.stderr)
             return 1
     return 130 if result.interrupted else 0
 
 
+def _replaced(out_dir: Path) -> str | None:
+    """What a run writing into ``out_dir`` replaces, in words (None: nothing)."""
+    from .harness.results import describe_results
+
+    return describe_results(out_dir)
+
+
+def _print_run(
+    metrics: dict[str, dict[str, Any]], summary: str, out_dir: Path, replaced: str | None, quiet: bool, verbose: bool
+) -> None:
+    """The terminal's account of a run: with ``verbose`` the whole summary.md (every arrival
+    and event); by default one line per controller on the task, where the results are and the
+    table last; with ``quiet`` only where the results are."""
+    from .harness.results.tables import aligned_table, outcome_lines
+
+    where = f"results written to {out_dir}/" + (f", replacing the {replaced}" if replaced else "")
+    if quiet:
+        print(where)
+        return
+    if verbose:
+        print(summary)
+    print("\n".join(outcome_lines(metrics)))
+    print(f"{where} (summary.md, report.md, plots, one CSV per controller)")
+    print()
+    print(aligned_table(metrics), flush=True)
+
+
 def _render(args: argparse.Namespace) -> int:
+    from .harness.progress import Progress
     from .harness.render import render_frame, render_video
 
     if args.frame is not None:
         out = render_frame(args.results, args.out or args.results / "frame.png", args.frame, args.controller)
     else:
         out = render_video(
-            args.results, args.out, args.controller, args.gif, args.side_by_side, max_seconds=args.seconds
+            args.results,
+            args.out,
+            args.controller,
+            args.gif,
+            args.side_by_side,
+            max_seconds=args.seconds,
+            progress=Progress(),
         )
     print(f"wrote {out}")
     return 0
@@ -167,7 +224,7 @@ def _sweep(args: argparse.Namespace) -> int:
     sweep = load_sweep(find_config(args.config), args.overrides)
     out_dir = args.out or Path("results") / sweep.name
     outcome = run_sweep(sweep, out_dir, args.workers, args.force, print_progress, args.engine, args.address)
-    markdown = write_sweep_results(outcome, out_dir)
+    markdown = write_sweep_results(outcome, out_dir, ["qp-redundancy", *args.argv])
     print(markdown)
     print(f"results written to {out_dir}/", file=sys.stderr)
     return 130 if outcome.interrupted else 0
@@ -215,9 +272,12 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
-    quiet = getattr(args, "quiet", False)
-    logging.basicConfig(level=logging.ERROR if quiet else logging.WARNING, format="%(levelname)s: %(message)s")
+    args.argv = argv  # recorded with the results (report.md: the command line)
+    quiet, verbose = getattr(args, "quiet", False), getattr(args, "verbose", False)
+    level = logging.ERROR if quiet else logging.INFO if verbose else logging.WARNING
+    logging.basicConfig(level=level, format="%(levelname)s: %(message)s")
     try:
         commands = {
             "run": _run,
@@ -228,6 +288,7 @@ def main(argv: list[str] | None = None) -> int:
             "render": _render,
             "replay": _replay,
             "experiments": _experiments,
+            "defaults": _defaults,
         }
         return commands[args.command](args)
     except InputError as exc:

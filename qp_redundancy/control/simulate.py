@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
@@ -91,6 +92,8 @@ def simulate(
     velocity_limit: float | np.ndarray = np.pi,
     motions: dict[str, Motion] | None = None,
     plant: str = "kinematic",
+    on_progress: Callable[[int, int], None] | None = None,
+    progress_every: int = 200,
 ) -> RunLog:
     """Run ``controller`` from ``q0`` (default: the scene's start pose) for the whole
     trajectory. Each tick: move the obstacles that have a motion law, measure the plant's
@@ -104,6 +107,10 @@ def simulate(
     last finite one; each is reported and neither reaches the plant. Ctrl-C ends the run
     early with the ticks done (``interrupted``).
 
+    ``on_progress(done, total)``, if given, is called with the ticks done and the run's total
+    before the first tick, every ``progress_every`` ticks and after the last one (for a
+    progress display; the loop itself draws nothing).
+
     Args:
         scene: the scene (its obstacles are moved in place by the motion laws).
         controller: any registered controller; it is reset here.
@@ -113,6 +120,8 @@ def simulate(
         velocity_limit: the joint speed (rad/s) the log is scored against.
         motions: obstacle name -> motion law, for obstacles that move.
         plant: ``kinematic`` or ``dynamic``.
+        on_progress: called as ``on_progress(ticks_done, ticks_total)`` (or None).
+        progress_every: ticks between two calls of ``on_progress``.
 
     Returns:
         The per-tick log, with every event of the controller and the plant.
@@ -152,8 +161,12 @@ def simulate(
     obstacle_ids = list(scene.obstacle_ids.values())
     last_finite = q.copy()
     tick = 0
+    if on_progress is not None:
+        on_progress(0, ticks)
     try:
         for tick in range(ticks):
+            if on_progress is not None and tick and tick % progress_every == 0:
+                on_progress(tick, ticks)
             t = tick * dt
             for name, motion in motions.items():
                 scene.move_obstacle(name, motion.position(t))
@@ -189,5 +202,7 @@ def simulate(
     except KeyboardInterrupt:
         log.interrupted = True
         log.truncate(tick)
+    if on_progress is not None:
+        on_progress(tick, ticks)
     log.events = sorted(controller.events + system.events, key=lambda e: e.tick)
     return log

@@ -78,11 +78,18 @@ def per_period(log: RunLog) -> list[dict[str, float]]:
     return rows
 
 
-def slope(values: list[float]) -> float:
-    """Least-squares slope of ``values`` against their index (0 for fewer than two)."""
+def trend(values: list[float]) -> tuple[float, list[float] | None]:
+    """Per-index trend of ``values`` (one per period) and its 95 % confidence interval:
+    the Theil-Sen slope, the median of the pairwise slopes (v_j - v_i) / (j - i), which one
+    outlying period cannot swing (unlike a least-squares fit, where the first period's
+    start-up transient dominated). Returns (slope, [low, high]); the slope is 0 for fewer than
+    two values and the interval None for fewer than three."""
     if len(values) < 2:
-        return 0.0
-    return float(np.polyfit(np.arange(len(values)), values, 1)[0])
+        return 0.0, None
+    from scipy.stats import theilslopes
+
+    fit = theilslopes(values, np.arange(len(values)), alpha=0.95)
+    return float(fit[0]), ([float(fit[2]), float(fit[3])] if len(values) >= 3 else None)
 
 
 def _first(mask: np.ndarray) -> int | None:
@@ -154,6 +161,8 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
     given = log.orientation_error[np.isfinite(log.orientation_error)] if log.orientation_error.size else []
     if len(given):  # only on paths that give an orientation
         orientation = {"ee_orientation_error_max_rad": float(np.max(given))}
+    growth = trend([p["ee_error_max_m"] for p in periods])
+    change = trend([p["min_clearance_m"] for p in periods]) if has_obstacles(log) else None
     return {
         **orientation,
         "ee_error_max_m": float(error.max()),
@@ -171,10 +180,11 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
         "contacts": sum(1 for e in log.events if e.kind == "contact"),
         "periods_completed": periods_completed(log, masks),
         "ticks": log.ticks,
-        "ee_error_growth_m_per_period": slope([p["ee_error_max_m"] for p in periods]),
+        "ee_error_growth_m_per_period": growth[0],
+        "ee_error_growth_ci_m_per_period": growth[1],
         **(
-            {"clearance_change_m_per_period": slope([p["min_clearance_m"] for p in periods])}
-            if has_obstacles(log)
+            {"clearance_change_m_per_period": change[0], "clearance_change_ci_m_per_period": change[1]}
+            if change is not None
             else {}
         ),
         "per_period": periods,

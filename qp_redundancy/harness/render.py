@@ -17,6 +17,7 @@ import numpy as np
 from ..control.scene import Scene
 from ..errors import ConfigError, RenderError, ResultsError
 from .config.experiment import experiment_from_dict
+from .progress import Progress
 from .results.files import atomic_path, read_timeseries
 from .runner import build_scene, build_trajectory
 
@@ -89,9 +90,11 @@ def check_rendering(scene: Scene) -> None:
 def _camera() -> mujoco.MjvCamera:
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-    # From above and behind the end effector: the gaps between links and cylinders show.
+    # A three-quarter view from in front of the arm, above and to the side of the line: the
+    # links' heights, the cylinders and the line all show, and the elbow's way round the red
+    # cylinder (what separates the controllers) is in plain sight.
     camera.lookat[:] = (0.35, 0.0, 0.2)
-    camera.distance, camera.azimuth, camera.elevation = 1.5, 180.0, -75.0
+    camera.distance, camera.azimuth, camera.elevation = 1.7, 205.0, -45.0
     return camera
 
 
@@ -109,15 +112,21 @@ def _add_segment(
 
 
 def _caption(frame: np.ndarray, lines: list[str]) -> np.ndarray:
+    """``lines`` written in the top-left corner, the font shrunk until the longest line fits
+    inside the frame (side-by-side panels are narrow)."""
     from PIL import Image, ImageDraw, ImageFont
 
     image = Image.fromarray(frame)
     draw = ImageDraw.Draw(image)
-    size = max(12, frame.shape[0] // 30)
+    height, width = frame.shape[:2]
+    size = max(12, height // 30)
     font = ImageFont.load_default(size=size)
+    while size > 8 and max(draw.textlength(line, font=font) for line in lines) > width - 12:
+        size -= 1
+        font = ImageFont.load_default(size=size)
     y = 6
     for line in lines:
-        draw.text((8, y), line, fill=(255, 255, 255), font=font, stroke_width=2, stroke_fill=(0, 0, 0))
+        draw.text((6, y), line, fill=(255, 255, 255), font=font, stroke_width=2, stroke_fill=(0, 0, 0))
         y += int(size * 1.25)
     return np.asarray(image)
 
@@ -151,10 +160,10 @@ class FrameRenderer:
         view.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         view.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         for a, b in zip(self.line[:-1], self.line[1:]):
-            _add_segment(view, a, b, 0.003, (1.0, 0.85, 0.1, 1.0))
+            _add_segment(view, a, b, 0.006, (1.0, 0.85, 0.1, 1.0))
         trace = recording.actual[trace_from : tick + 1 : TRACE_STRIDE]
         for a, b in zip(trace[:-1], trace[1:]):
-            _add_segment(view, a, b, 0.004, (0.1, 0.6, 1.0, 1.0))
+            _add_segment(view, a, b, 0.0035, (0.1, 0.6, 1.0, 1.0))
         image = self.renderer.render()
         error = np.linalg.norm(recording.desired[tick] - recording.actual[tick]) * 1e3
         return _caption(
@@ -162,8 +171,8 @@ class FrameRenderer:
             [
                 recording.name,
                 f"t = {recording.time[tick]:5.2f} s",
-                f"error {error:6.3f} mm"
-                + (f"   clearance {recording.clearance[tick] * 100:5.2f} cm" if self.scene.obstacle_ids else ""),
+                f"error {error:6.3f} mm",
+                *([f"clearance {recording.clearance[tick] * 100:5.2f} cm"] if self.scene.obstacle_ids else []),
             ],
         )
 
@@ -175,8 +184,8 @@ def _painter(
     with ``split`` the width is shared out between the recordings, side by side."""
     scene, recordings, config = load_recordings(results, controllers)
     line = np.asarray(config["_path"], dtype=float)
-    if split:
-        width = max(160, width // len(recordings))
+    if split:  # panels share the width, but none narrower than half of it (captions stay legible)
+        width = max(width // 2, width // len(recordings))
     return FrameRenderer(scene, width, height, line), recordings
 
 
@@ -199,9 +208,11 @@ def render_video(
     width: int = 640,
     height: int = 480,
     max_seconds: float | None = None,
+    progress: Progress | None = None,
 ) -> Path:
     """Write the replay of ``results`` (every controller one after another, or side by side)
-    to ``out`` (default RESULTS/replay.mp4 or replay.gif); returns the path written."""
+    to ``out`` (default RESULTS/replay.mp4 or replay.gif), showing ``progress`` frame by
+    frame; returns the path written."""
     import imageio.v2 as imageio
 
     painter, recordings = _painter(results, controllers, width, height, split=side_by_side)
@@ -215,7 +226,7 @@ def render_video(
     with atomic_path(out) as temporary:
         writer = imageio.get_writer(temporary, **options)
         try:
-            _write_frames(writer, painter, recordings, fps, side_by_side, max_seconds)
+            _write_frames(writer, painter, recordings, fps, side_by_side, max_seconds, progress or Progress(False))
         finally:
             writer.close()
     return out
@@ -228,17 +239,25 @@ def _write_frames(
     fps: int,
     side_by_side: bool,
     max_seconds: float | None,
+    progress: Progress,
 ) -> None:
     """Append every frame of the replay to ``writer``."""
     if side_by_side:
         ticks = frame_ticks(recordings[0], fps, max_seconds)
-        for tick in ticks:
+        progress.start("rendering " + ", ".join(r.name for r in recordings), len(ticks), "frame")
+        for done, tick in enumerate(ticks, start=1):
             frames = [painter.frame(r, min(tick, len(r.time) - 1), max(0, tick - TRACE_TICKS)) for r in recordings]
             writer.append_data(np.hstack(frames))
+            progress.update(done)
+        progress.finish()
     else:
         for recording in recordings:
-            for tick in frame_ticks(recording, fps, max_seconds):
+            ticks = frame_ticks(recording, fps, max_seconds)
+            progress.start(f"rendering {recording.name}", len(ticks), "frame")
+            for done, tick in enumerate(ticks, start=1):
                 writer.append_data(painter.frame(recording, tick, max(0, tick - TRACE_TICKS)))
+                progress.update(done)
+            progress.finish()
 
 
 def render_frame(

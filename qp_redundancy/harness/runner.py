@@ -19,6 +19,7 @@ from .config import Experiment
 from .config.experiment import apply_obstacle_config, load_scene
 from .config.trajectory import build_trajectory as trajectory_from_config
 from .metrics import compute_metrics
+from .progress import TICKS_PER_UPDATE, Progress
 from .results import write_results
 
 log = logging.getLogger(__name__)
@@ -67,13 +68,15 @@ def velocity_limits(experiment: Experiment, scene: Scene) -> float | np.ndarray:
     return scene.velocity_limits if scene.velocity_limits is not None else experiment.velocity_limit
 
 
-def run_experiment(experiment: Experiment, progress: Callable[[str], None] | None = None) -> ExperimentResult:
+def run_experiment(experiment: Experiment, progress: Progress | None = None) -> ExperimentResult:
     """Simulate every controller of ``experiment`` on a fresh scene each; Ctrl-C stops early
-    with what is done.
+    with what is done. The events of a run are logged at INFO level (``-v``); the summary
+    names where each controller did not meet the task.
 
     Args:
         experiment: a validated experiment.
-        progress: called with one line before each controller runs.
+        progress: shows each controller's run tick by tick (a bar on a terminal, a line per
+            finished controller elsewhere); None shows nothing.
 
     Returns:
         Metrics and logs per controller, ``interrupted`` when stopped early.
@@ -82,8 +85,6 @@ def run_experiment(experiment: Experiment, progress: Callable[[str], None] | Non
     trajectory = build_trajectory(experiment)
     try:
         for name, spec in experiment.controllers.items():
-            if progress:
-                progress(f"running {name} ({spec.type}) ...")
             controller = spec.build(experiment.dt)
             scene = build_scene(experiment)
             run = simulate(
@@ -94,11 +95,15 @@ def run_experiment(experiment: Experiment, progress: Callable[[str], None] | Non
                 velocity_limit=velocity_limits(experiment, scene),
                 motions=build_motions(experiment, scene),
                 plant=experiment.simulation,
+                on_progress=_ticks(progress, f"{name} ({spec.type})"),
+                progress_every=TICKS_PER_UPDATE,
             )
+            if progress:
+                progress.finish()  # off a terminal: "name (type): N ticks in T s"
             for event in run.events[:LOGGED_EVENTS]:
-                log.warning("%s: tick %d (t = %.2f s) %s: %s", name, event.tick, event.time, event.kind, event.message)
+                log.info("%s: tick %d (t = %.2f s) %s: %s", name, event.tick, event.time, event.kind, event.message)
             if len(run.events) > LOGGED_EVENTS:
-                log.warning("%s: %d more events (all in metrics.json)", name, len(run.events) - LOGGED_EVENTS)
+                log.info("%s: %d more events (all in metrics.json)", name, len(run.events) - LOGGED_EVENTS)
             if run.ticks:
                 result.logs[name] = run
                 result.metrics[name] = compute_metrics(run)
@@ -110,8 +115,22 @@ def run_experiment(experiment: Experiment, progress: Callable[[str], None] | Non
     return result
 
 
-def save_result(result: ExperimentResult, out_dir: Path) -> str:
-    """Write the results folder (atomically) and return the summary text."""
+def _ticks(progress: Progress | None, label: str) -> Callable[[int, int], None] | None:
+    """The closed loop's progress callback for one controller's run (None: no display)."""
+    if progress is None:
+        return None
+
+    def report(done: int, total: int) -> None:
+        if done == 0:
+            progress.start(label, total, "tick")
+        progress.update(done)
+
+    return report
+
+
+def save_result(result: ExperimentResult, out_dir: Path, command: list[str] | None = None) -> str:
+    """Write the results folder (atomically), recording ``command`` as the command line that
+    produced it, and return the summary text."""
     return write_results(
         out_dir,
         result.experiment.name,
@@ -119,6 +138,7 @@ def save_result(result: ExperimentResult, out_dir: Path) -> str:
         result.metrics,
         result.logs,
         partial=result.interrupted,
+        command=command,
     )
 
 

@@ -2,10 +2,11 @@
 
 from .files import atomic_path, read_timeseries, timeseries_csv, write_atomic, write_folder
 from .report import render_report, write_report
-from .run_folder import write_results
+from .run_folder import describe_results, write_results
 
 __all__ = [
     "atomic_path",
+    "describe_results",
     "read_timeseries",
     "render_report",
     "timeseries_csv",

@@ -15,7 +15,8 @@ import yaml
 
 from ...errors import ResultsError
 from .files import write_atomic
-from .tables import event_lines, per_period_table, summary_table
+from .provenance import provenance_lines
+from .tables import definition_lines, event_lines, per_period_table, summary_table, trend_lines
 
 PACKAGES = ("qp-redundancy", "mujoco", "mink", "osqp", "qpsolvers", "numpy", "scipy", "matplotlib", "pyyaml")
 PLOTS = ("ee_error.png", "clearance.png", "joints.png", "periods.png")
@@ -38,7 +39,8 @@ def _run_sections(folder: Path) -> list[str]:
     document = json.loads((folder / "metrics.json").read_text())
     results = document["controllers"]
     title = document["config"].get("name", folder.name) + (" (partial)" if document.get("partial") else "")
-    parts = [f"# {title}", "", summary_table(results), ""]
+    parts = [f"# {title}", "", *provenance_lines(document.get("provenance")), "", summary_table(results), ""]
+    parts += ["## What the figures are", "", *definition_lines(), ""]
     events = event_lines(results, limit=10)
     if events:
         parts += ["## Where the task was not met", "", "```", *events, "```", ""]
@@ -53,6 +55,16 @@ def _run_sections(folder: Path) -> list[str]:
             table,
             "",
         ]
+        trends = trend_lines(results)
+        if trends:
+            parts += [
+                "Trends per period: Theil-Sen slopes (the median of the slopes between every pair of periods, "
+                "so one outlying period cannot swing them) with 95 % confidence intervals. An interval "
+                "that contains 0 means no measurable trend.",
+                "",
+                *trends,
+                "",
+            ]
     parts += ["## Plots", ""] + [f"![{p}]({p})" for p in PLOTS if (folder / p).exists()] + [""]
     parts += ["## Configuration", "", "```yaml", yaml.safe_dump(document["config"], sort_keys=False).strip(), "```", ""]
     return parts
@@ -60,7 +72,8 @@ def _run_sections(folder: Path) -> list[str]:
 
 def _sweep_sections(folder: Path) -> list[str]:
     document = json.loads((folder / "sweep.json").read_text())
-    parts = [(folder / "sweep.md").read_text().strip(), ""]
+    markdown = (folder / "sweep.md").read_text().strip().split("\n", 1)
+    parts = [markdown[0], "", *provenance_lines(document.get("provenance")), "", *markdown[1:], ""]
     plots = sorted(p.name for p in folder.glob("sweep_*.png"))
     parts += ["## Plots", ""] + [f"![{p}]({p})" for p in plots] + [""]
     parts += [

@@ -33,6 +33,56 @@ SUMMARY_ROWS: list[tuple[str, str, float, str]] = [
     ("ticks", "ticks", 1, "{:d}"),
 ]
 
+DEFINITIONS: dict[str, str] = {
+    "ee_error_max_m": "largest end-effector position error |p_d - p| over every tick",
+    "ee_error_rms_m": "root mean square of |p_d - p| over every tick",
+    "endpoint_error_max_m": "largest |p_d - p| at the ticks where the reference arrives at PA or PB",
+    "min_clearance_m": "smallest signed distance between any arm link capsule and any obstacle (< 0: inside)",
+    "clearance_red": "smallest signed distance between the arm and obstacle_red",
+    "clearance_green": "smallest signed distance between the arm and obstacle_green",
+    "joint_limit_violations": "ticks at which a joint is beyond its range by more than 1e-6 rad",
+    "joint_velocity_violations": "ticks at which a joint speed exceeds the experiment's velocity_limit by > 1e-6 rad/s",
+    "min_joint_limit_margin_rad": "smallest distance of any joint to the nearer end of its range, "
+    "min(q - q_min, q_max - q)",
+    "max_joint_speed_rad_s": "largest |qdot_i| commanded over every joint and tick",
+    "tick_time_median_us": "median wall time of one controller call (machine-dependent)",
+    "tick_time_p99_us": "99th percentile of that time (machine-dependent, sensitive to load)",
+    "solver_failures": "ticks at which the QP solver did not return a solution and the fallback was used",
+    "contacts": "arm-obstacle contacts reported by the physics (dynamic plant only)",
+    "periods_completed": "full PB -> PA -> PB cycles ending before the first tick at which the task fails "
+    "(error > 1 mm, clearance < 0, a joint out of range or over the speed limit)",
+    "ee_error_growth_m_per_period": "Theil-Sen slope of each period's largest |p_d - p| against the period number",
+    "clearance_change_m_per_period": "Theil-Sen slope of each period's smallest clearance against the period number",
+    "ticks": "control ticks simulated (dt apart)",
+}
+"""One line per row of :data:`SUMMARY_ROWS`: what the figure measures (report.md prints them)."""
+
+
+def definition_lines() -> list[str]:
+    """Markdown: each summary row's label and its definition."""
+    return [f"- **{label}**: {DEFINITIONS[key]}." for key, label, _, _ in SUMMARY_ROWS]
+
+
+def trend_lines(results: dict[str, dict[str, Any]]) -> list[str]:
+    """Markdown: each controller's per-period trends with their 95 % confidence intervals."""
+
+    def describe(metrics: dict[str, Any], key: str, scale: float, unit: str) -> str:
+        interval = metrics.get(key.replace("_m_per_period", "_ci_m_per_period"))
+        text = f"{metrics[key] * scale:+.4f} {unit}/period"
+        if interval:
+            text += f" (95 % CI {interval[0] * scale:+.4f} to {interval[1] * scale:+.4f})"
+        return text
+
+    out = []
+    for name, metrics in results.items():
+        count = len(metrics.get("per_period", []))
+        if count < 2:
+            continue
+        growth = describe(metrics, "ee_error_growth_m_per_period", 1e6, "um")
+        change = describe(metrics, "clearance_change_m_per_period", 1e3, "mm")
+        out.append(f"- {name} ({count} periods): error growth {growth}; clearance change {change}")
+    return out
+
 
 def _value(metrics: dict[str, Any], key: str, obstacle: str | None) -> Any:
     if key == "endpoint_error_max_m":
@@ -160,3 +210,37 @@ def per_period_csv(results: dict[str, dict[str, Any]]) -> str:
             cells = [f"{row['ee_error_max_m']:.9g}", "" if clearance is None else f"{clearance:.9g}"]
             writer.writerow([name, row["period"], *cells])
     return buffer.getvalue()
+
+
+def aligned_table(results: dict[str, dict[str, Any]]) -> str:
+    """The summary table as markdown with padded columns (numbers right-aligned), for a
+    terminal: the same rows and figures as :func:`summary_table`, each label with its unit."""
+    names = list(results)
+    rows = [["metric (unit)", *names]]
+    rows += [[label, *(_cell(results[n], key, scale, fmt) for n in names)] for key, label, scale, fmt in SUMMARY_ROWS]
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+
+    def line(cells: list[str]) -> str:
+        padded = [cells[0].ljust(widths[0])] + [c.rjust(w) for c, w in zip(cells[1:], widths[1:])]
+        return "| " + " | ".join(padded) + " |"
+
+    rule = "|" + "|".join(["-" * (widths[0] + 2)] + ["-" * (w + 1) + ":" for w in widths[1:]]) + "|"
+    return "\n".join([line(rows[0]), rule, *(line(r) for r in rows[1:])])
+
+
+def outcome_lines(results: dict[str, dict[str, Any]]) -> list[str]:
+    """One line per controller: whether it met the task and, if not, each way it failed
+    first (kind and time); the number of handled solver or numerical events."""
+    width = max((len(n) for n in results), default=0)
+    out = []
+    for name, metrics in results.items():
+        failures = [e for e in metrics["events"] if e["kind"] in TASK_FAILURE_KINDS]
+        handled = len(metrics["events"]) - len(failures)
+        if failures:
+            text = "did not meet the task: " + ", ".join(f"{e['kind']} from t = {e['time']:.2f} s" for e in failures)
+        else:
+            text = "met the task"
+        if handled:
+            text += f"; {handled} solver or numerical event(s) handled"
+        out.append(f"{name.ljust(width)}  {text}")
+    return out

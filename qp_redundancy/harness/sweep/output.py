@@ -10,6 +10,7 @@ from typing import Any
 
 from ..results.files import write_atomic
 from ..results.plots import save_figure
+from ..results.provenance import provenance
 from ..results.report import write_report
 from .execute import SweepOutcome
 
@@ -156,8 +157,9 @@ def plot_studies(outcome: SweepOutcome, rows: list[dict[str, Any]], out_dir: Pat
     return paths
 
 
-def write_sweep_results(outcome: SweepOutcome, out_dir: Path) -> str:
-    """sweep.csv, sweep.md, sweep.json, plots and report.md (each file written atomically)."""
+def write_sweep_results(outcome: SweepOutcome, out_dir: Path, command: list[str] | None = None) -> str:
+    """sweep.csv, sweep.md, sweep.json, plots and report.md (each file written atomically);
+    ``command`` is the command line recorded in sweep.json (default: this process's)."""
     rows = sweep_rows(outcome)
     markdown = rows_markdown(outcome, rows)
     write_atomic(out_dir / "sweep.csv", rows_csv(rows))
@@ -167,6 +169,7 @@ def write_sweep_results(outcome: SweepOutcome, out_dir: Path) -> str:
         "base": outcome.sweep.base_raw,
         "partial": outcome.interrupted,
         "rows": rows,
+        "provenance": provenance(command),
     }
     write_atomic(out_dir / "sweep.json", json.dumps(document, indent=2, default=str))
     plot_studies(outcome, rows, out_dir)
