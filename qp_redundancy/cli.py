@@ -148,6 +148,8 @@ def _run(args: argparse.Namespace) -> int:
         print("interrupted before any controller finished; nothing written", file=sys.stderr)
         return 130
     replaced = _replaced(out_dir)
+    if not args.quiet:  # a long run's CSV and plots take a while
+        print(f"writing results to {out_dir}/ ...", file=sys.stderr, flush=True)
     summary = save_result(result, out_dir, ["qp-redundancy", *args.argv])
     _print_run(result.metrics, summary, out_dir, replaced, args.quiet, args.verbose)
     if args.render and not result.interrupted:
@@ -218,12 +220,13 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from .harness.sweep import load_sweep, print_progress, run_sweep, write_sweep_results
+    from .harness.progress import Progress
+    from .harness.sweep import load_sweep, run_sweep, show_progress, write_sweep_results
 
     _check_workers(args)
     sweep = load_sweep(find_config(args.config), args.overrides)
     out_dir = args.out or Path("results") / sweep.name
-    outcome = run_sweep(sweep, out_dir, args.workers, args.force, print_progress, args.engine, args.address)
+    outcome = run_sweep(sweep, out_dir, args.workers, args.force, show_progress(Progress()), args.engine, args.address)
     markdown = write_sweep_results(outcome, out_dir, ["qp-redundancy", *args.argv])
     print(markdown)
     print(f"results written to {out_dir}/", file=sys.stderr)

@@ -11,15 +11,13 @@ from tests.helpers import ROOT
 
 def test_run_seed_experiment_writes_every_result(tmp_path, capsys) -> None:
     out = tmp_path / "seed"
-    code = main(
-        ["run", str(ROOT / "experiments" / "seed_pinv.yaml"), "--set", "periods=1", "--out", str(out), "--quiet"]
-    )
+    code = main(["run", str(ROOT / "experiments" / "seed_pinv.yaml"), "--set", "periods=1", "--out", str(out), "-v"])
     assert code == 0
     printed = capsys.readouterr().out
     assert "| metric | pinv_midpoint | pinv_obstacle |" in printed
     assert "pinv_midpoint: reached PB at t = 1.00 s: x = 0.617" in printed
     document = json.loads((out / "metrics.json").read_text())
-    assert set(document) == {"controllers", "config"}
+    assert set(document) == {"controllers", "config", "provenance"}
     assert document["config"]["controllers"]["pinv_obstacle"] == {
         "type": "pseudoinverse",
         "k1": 150.0,
@@ -53,7 +51,7 @@ def test_run_seed_experiment_writes_every_result(tmp_path, capsys) -> None:
     for name in ("pinv_midpoint", "pinv_obstacle"):
         rows = list(csv.reader((out / f"timeseries_{name}.csv").open()))
         assert len(rows) == 302 and rows[0][:2] == ["t", "q1"] and "dist_arm_forearm_obstacle_red" in rows[0]
-    for png in ("ee_error.png", "clearance.png", "joints.png"):
+    for png in ("ee_error.png", "clearance.png", "joints.png", "joint_speed.png", "periods.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (out / "summary.md").read_text().strip() in printed
     # A second run replaces the folder whole; no staging folders are left behind.

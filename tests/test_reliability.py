@@ -44,7 +44,7 @@ def test_impossible_scenarios_complete_with_limits_and_say_where(tmp_path, capsy
     path.write_text(yaml.safe_dump(config))
     out = tmp_path / "out"
     assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
-    printed = capsys.readouterr().out
+    printed = (out / "summary.md").read_text()
     metrics = json.loads((out / "metrics.json").read_text())["controllers"]
     for name in ("weighted", "hierarchical"):
         m = metrics[name]

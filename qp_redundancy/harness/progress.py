@@ -41,6 +41,11 @@ class Progress:
         self._done = 0
         self._started = 0.0
 
+    @property
+    def current(self) -> str | None:
+        """The label of the item under way (None between items)."""
+        return self._label or None
+
     def start(self, label: str, total: int, unit: str) -> None:
         """Begin an item of ``total`` ``unit``s (ticks, points, frames)."""
         self.finish(None)

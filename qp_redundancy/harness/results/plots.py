@@ -1,103 +1,338 @@
-"""Plots of a run: every controller overlaid."""
+"""Plots of a run, every controller overlaid so that a reader compares them at a glance.
+
+Each controller keeps one colour, line style and width in every figure; later controllers are
+drawn thinner and dashed over earlier ones, so curves that coincide (the hierarchical and the
+safety-first QP on the report's scenario) both stay visible. Legends sit outside the axes.
+Thresholds that decide the metrics are drawn: 1 mm of tracking error, zero clearance, the
+distance tasks' activation and minimum distances, the joint-speed limit. Runs longer than
+:data:`ENVELOPE_PERIODS` periods are drawn as their minimum-maximum envelope per period, with
+the last period in full.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ...control.simulate import RunLog
+from ..metrics import ERROR_THRESHOLD_M, tick_series
 from .files import atomic_path
 
+ENVELOPE_PERIODS = 12
+MIN_FRACTION_SPAN = 0.02  # joints.png: the smallest y-span, as a fraction of a joint's range
+# Widths decrease and every curve after the first has gaps: a later curve lies thinner, and
+# broken, on an earlier one, so that both show where they coincide.
+LINESTYLES = ("-", (0, (5, 2)), "-", (0, (4, 2)), (0, (1, 1.3)), (0, (6, 2, 1, 2)), (0, (2, 2)), (0, (8, 3)))
 
-def plot_runs(logs: dict[str, RunLog], out_dir: Path) -> list[Path]:
-    """ee_error.png, clearance.png (with obstacles), joints.png: every controller overlaid."""
+
+def _pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    paths = []
-    fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
-    for name, log in logs.items():
-        for axis, ax in enumerate(axes):
-            ax.plot(log.time, log.error[:, axis] * 1e3, label=name, lw=0.9)
-    for ax, label in zip(axes, "xyz"):
-        ax.set_ylabel(f"e_{label} (mm)")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, ncol=2)
-    axes[-1].set_xlabel("t (s)")
-    fig.suptitle("End-effector error p_d - p")
-    paths.append(save_figure(fig, out_dir / "ee_error.png"))
+    return plt
 
+
+def styles(names: list[str]) -> dict[str, dict[str, Any]]:
+    """Matplotlib line properties per controller: its own colour, style and width."""
+    colours = [f"C{i}" for i in range(10)]
+    return {
+        name: {"color": colours[i % 10], "ls": LINESTYLES[i % len(LINESTYLES)], "lw": max(0.9, 3.0 - 0.5 * i)}
+        for i, name in enumerate(names)
+    }
+
+
+def period_ticks(log: RunLog) -> int:
+    """Ticks in one PB -> PA -> PB cycle."""
+    return max(1, int(round(2 * log.trajectory.leg_time / log.dt)))
+
+
+def is_long(logs: dict[str, RunLog]) -> bool:
+    """Whether the runs are drawn as envelopes (more than :data:`ENVELOPE_PERIODS` periods)."""
+    first = next(iter(logs.values()))
+    return first.ticks > ENVELOPE_PERIODS * period_ticks(first)
+
+
+def draw(row: Any, log: RunLog, values: np.ndarray, style: dict[str, Any], label: str | None = None) -> None:
+    """``values`` (one per tick) against time in ``row[0]``: in full, or for a long run (when
+    ``row`` has a second axis) the smallest and largest value of each period as two thin
+    lines, and the last period in full in ``row[1]``."""
+    if len(row) == 1:
+        row[0].plot(log.time, values, label=label, **style)
+        return
+    every = period_ticks(log)
+    tail = max(0, log.ticks - every)
+    starts = np.arange(0, tail, every)
+    thin = {**style, "lw": max(0.6, style["lw"] * 0.5)}
+    for reduce in (np.minimum, np.maximum):
+        envelope = reduce.reduceat(values[:tail], starts)
+        row[0].plot(
+            log.time[starts] + 0.5 * every * log.dt, envelope, label=label if reduce is np.minimum else None, **thin
+        )
+    row[1].plot(log.time[tail:], values[tail:], **style)
+
+
+def _figure_rows(logs: dict[str, RunLog], rows: int, cols: int, size: tuple[float, float]) -> tuple[Any, Any]:
+    """Axes for ``rows`` x ``cols`` panels; for long runs each panel becomes an envelope axis
+    and, beside it, a narrower axis with the last period (axes[r, 2 c] and axes[r, 2 c + 1])."""
+    if not is_long(logs):
+        return _figure(rows, cols, size, sharex=True)
+    width = size[0] * 1.25
+    fig, axes = _figure(rows, 2 * cols, (width, size[1]), gridspec_kw={"width_ratios": [3, 1] * cols})
+    for c in range(cols):
+        for r in range(rows):
+            axes[r, 2 * c].sharex(axes[0, 2 * c])
+            axes[r, 2 * c + 1].sharex(axes[0, 2 * c + 1])
+            axes[r, 2 * c + 1].sharey(axes[r, 2 * c])
+        axes[0, 2 * c + 1].set_title("last period, in full", fontsize=8)
+    return fig, axes
+
+
+def panels(axes: Any, logs: dict[str, RunLog]) -> list[Any]:
+    """The panels of :func:`_figure_rows` in reading order, each a list of its axes."""
+    if not is_long(logs):
+        return [[ax] for ax in axes.flat]
+    return [[axes[r, 2 * c], axes[r, 2 * c + 1]] for r in range(axes.shape[0]) for c in range(axes.shape[1] // 2)]
+
+
+def _legend(fig: Any, axes: Any, note: str = "") -> None:
+    """One legend for the figure, outside the axes on the right."""
+    handles, labels = np.ravel(axes)[0].get_legend_handles_labels()
+    seen = dict(zip(labels, handles))
+    for ax in np.ravel(axes)[1:]:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            seen.setdefault(lab, h)
+    title = "controller" + (f"\n{note}" if note else "")
+    fig.legend(list(seen.values()), list(seen), loc="outside right upper", fontsize=8, title=title, title_fontsize=8)
+
+
+def _envelope_note(logs: dict[str, RunLog]) -> str:
+    return "left: smallest and largest\nvalue of each period" if is_long(logs) else ""
+
+
+def distance_thresholds(config: dict[str, Any], obstacle: str) -> dict[str, float]:
+    """The distances (m) the controllers of ``config`` act on for ``obstacle``: each distance
+    task's activation distance (soft) or minimum distance (inequality), and collision limits."""
+    out: dict[str, float] = {}
+    for name, controller in (config.get("controllers") or {}).items():
+        for task in (controller.get("tasks") or {}).values():
+            if task.get("type") != "obstacle_distance" or task.get("obstacle") != obstacle:
+                continue
+            if task.get("mode") == "inequality":
+                out.setdefault(f"min distance {task['min_distance'] * 100:g} cm", task["min_distance"])
+            else:
+                value = task["activation_distance"]
+                out.setdefault(f"activation distance {value * 100:g} cm", value)
+        limit = controller.get("collision_limit")
+        if isinstance(limit, dict) and "min_distance" in limit:
+            out.setdefault(f"collision limit {limit['min_distance'] * 100:g} cm ({name})", limit["min_distance"])
+    return out
+
+
+def _threshold(row: Any, value: float, label: str, colour: str = "0.35", ls: Any = (0, (2, 2))) -> None:
+    for ax in row if isinstance(row, list) else [row]:
+        ax.axhline(value, color=colour, ls=ls, lw=1.0, zorder=0)
+    ax.annotate(
+        label,
+        (1.0, value),
+        xycoords=("axes fraction", "data"),
+        xytext=(-3, 2),
+        textcoords="offset points",
+        ha="right",
+        va="bottom",
+        fontsize=7,
+        color=colour,
+    )
+
+
+def _figure(rows: int, cols: int, size: tuple[float, float], **kwargs: Any) -> tuple[Any, Any]:
+    return _pyplot().subplots(rows, cols, figsize=size, layout="constrained", squeeze=False, **kwargs)
+
+
+def _finish_rows(rows: list[list[Any]], xlabel_rows: list[list[Any]]) -> None:
+    for row in rows:
+        for ax in row:
+            ax.grid(alpha=0.3)
+        for ax in row[1:]:
+            ax.tick_params(labelleft=False)
+    for row in xlabel_rows:
+        row[0].set_xlabel("t (s)")
+        for ax in row[1:]:
+            ax.set_xlabel("t (s)")
+
+
+def plot_error(logs: dict[str, RunLog], out_dir: Path) -> Path:
+    """ee_error.png: |p_d - p| on a log scale with the 1 mm threshold, then each component."""
+    style = styles(list(logs))
+    fig, axes = _figure_rows(logs, 4, 1, (11, 8.5))
+    rows = panels(axes, logs)
+    for name, log in logs.items():
+        error, _ = tick_series(log)
+        draw(rows[0], log, np.maximum(error * 1e3, 1e-6), style[name], name)
+        for axis in range(3):
+            draw(rows[axis + 1], log, log.error[:, axis] * 1e3, style[name])
+    rows[0][0].set_yscale("log")
+    _threshold(rows[0], ERROR_THRESHOLD_M * 1e3, "1 mm: tracking lost above", "C3")
+    rows[0][0].set_ylim(top=max(rows[0][0].get_ylim()[1], 3 * ERROR_THRESHOLD_M * 1e3))
+    rows[0][0].set_ylabel("|p_d - p| (mm)")
+    for axis, label in enumerate("xyz"):
+        rows[axis + 1][0].set_ylabel(f"e_{label} (mm)")
+    _finish_rows(rows, rows[-1:])
+    _legend(fig, axes, _envelope_note(logs))
+    fig.suptitle("End-effector error p_d - p: its norm against the 1 mm threshold, then per axis")
+    return save_figure(fig, out_dir / "ee_error.png")
+
+
+def plot_clearance(logs: dict[str, RunLog], out_dir: Path, config: dict[str, Any]) -> Path:
+    """clearance.png: per obstacle, the arm's smallest distance to it, with the thresholds."""
+    style = styles(list(logs))
     first = next(iter(logs.values()))
     obstacles = list(first.scene.obstacle_ids)
-    if obstacles:
-        fig, axes = plt.subplots(len(obstacles), 1, figsize=(10, 2.5 * len(obstacles) + 1), sharex=True, squeeze=False)
-        for name, log in logs.items():
-            for j, ax in enumerate(axes[:, 0]):
-                ax.plot(log.time, log.distances[:, :, j].min(axis=1) * 1e2, label=name, lw=0.9)
-        for j, ax in enumerate(axes[:, 0]):
-            ax.axhline(0.0, color="k", lw=0.8)
-            ax.set_ylabel(f"{obstacles[j]} (cm)")
-            ax.grid(alpha=0.3)
-        axes[0, 0].legend(fontsize=8, ncol=2)
-        axes[-1, 0].set_xlabel("t (s)")
-        fig.suptitle("Minimum arm clearance per obstacle")
-        paths.append(save_figure(fig, out_dir / "clearance.png"))
+    fig, axes = _figure_rows(logs, len(obstacles), 1, (11, 2.8 * len(obstacles) + 1))
+    rows = panels(axes, logs)
+    for name, log in logs.items():
+        for j, row in enumerate(rows):
+            draw(row, log, log.distances[:, :, j].min(axis=1) * 1e2, style[name], name)
+    for j, row in enumerate(rows):
+        _threshold(row, 0.0, "0: contact", "k", "-")
+        for label, value in distance_thresholds(config, obstacles[j]).items():
+            _threshold(row, value * 1e2, label)
+        row[0].set_ylabel(f"{obstacles[j]} (cm)")
+    _finish_rows(rows, rows[-1:])
+    _legend(fig, axes, _envelope_note(logs))
+    fig.suptitle("Smallest distance between the arm's links and each obstacle (< 0: inside)")
+    return save_figure(fig, out_dir / "clearance.png")
 
-    nv = first.scene.nv
-    rows = max(1, (nv + 1) // 2)
-    fig, axes = plt.subplots(rows, 2, figsize=(11, 2.25 * rows), sharex=True, squeeze=False)
-    lower, upper = first.scene.joint_lower, first.scene.joint_upper
-    for i, ax in enumerate(axes.flat[:nv]):
+
+def _joint_grid(
+    logs: dict[str, RunLog],
+    out_dir: Path,
+    file: str,
+    title: str,
+    ylabel: str,
+    series: Callable[[RunLog, int], np.ndarray],
+    decorate: Callable[[list[Any], int, RunLog], None],
+) -> Path:
+    style = styles(list(logs))
+    first = next(iter(logs.values()))
+    grid_rows = max(1, (first.scene.nv + 1) // 2)
+    fig, axes = _figure_rows(logs, grid_rows, 2, (12, 2.25 * grid_rows))
+    rows = panels(axes, logs)
+    for i, row in enumerate(rows[: first.scene.nv]):
         for name, log in logs.items():
-            ax.plot(log.time, log.q[:, i], label=name, lw=0.9)
-        ax.axhline(lower[i], color="k", ls="--", lw=0.8)
-        ax.axhline(upper[i], color="k", ls="--", lw=0.8)
-        ax.set_ylabel(f"q{i + 1} (rad)")
-        ax.grid(alpha=0.3)
-    for ax in axes.flat[nv:]:
-        ax.axis("off")
-    axes.flat[0].legend(fontsize=7)
-    fig.suptitle("Joint positions and their limits (dashed)")
-    paths.append(save_figure(fig, out_dir / "joints.png"))
-    return paths
+            draw(row, log, series(log, i), style[name], name)
+        decorate(row, i, first)
+        row[0].set_ylabel(ylabel.format(i=i + 1))
+    for row in rows[first.scene.nv :]:
+        for ax in row:
+            ax.axis("off")
+    used = rows[: first.scene.nv]
+    for row in used[-2:]:  # the last panel of each column carries the time axis
+        for ax in row:
+            ax.xaxis.set_tick_params(labelbottom=True)
+    _finish_rows(used, used[-2:])
+    _legend(fig, axes, _envelope_note(logs))
+    fig.suptitle(title)
+    return save_figure(fig, out_dir / file)
+
+
+def plot_joints(logs: dict[str, RunLog], out_dir: Path) -> Path:
+    """joints.png: each joint as a fraction of its range (0 = lower limit, 1 = upper), the
+    axis fitted to the motion so that small motions show; a limit is drawn when near."""
+    first = next(iter(logs.values()))
+    lower, upper = first.scene.joint_lower, first.scene.joint_upper
+
+    def fraction(log: RunLog, i: int) -> np.ndarray:
+        return (log.q[:, i] - lower[i]) / (upper[i] - lower[i])
+
+    def decorate(row: list[Any], i: int, log: RunLog) -> None:
+        ax = row[0]
+        low, high = ax.get_ylim()
+        if high - low < MIN_FRACTION_SPAN:  # a joint that barely moves is drawn flat, not as noise
+            middle = (low + high) / 2
+            low, high = middle - MIN_FRACTION_SPAN / 2, middle + MIN_FRACTION_SPAN / 2
+            ax.set_ylim(low, high)
+        ax.ticklabel_format(axis="y", useOffset=False)
+        for value, label in ((0.0, "lower limit"), (1.0, "upper limit")):
+            if min(abs(value - low), abs(value - high)) < 0.1 or low <= value <= high:
+                _threshold(row, value, label, "k")
+        ax.set_title(f"range {np.degrees(lower[i]):.0f} to {np.degrees(upper[i]):.0f} deg", fontsize=8)
+
+    return _joint_grid(
+        logs,
+        out_dir,
+        "joints.png",
+        "Joint positions as a fraction of each joint's range (0: lower limit, 1: upper)",
+        "q{i} (fraction)",
+        fraction,
+        decorate,
+    )
+
+
+def plot_joint_speeds(logs: dict[str, RunLog], out_dir: Path) -> Path:
+    """joint_speed.png: each joint's commanded velocity against the speed limit +-v_max."""
+
+    def decorate(row: list[Any], i: int, log: RunLog) -> None:
+        limit = log.velocity_limit
+        _threshold(row, limit, f"limit {limit:.2f} rad/s", "C3")
+        _threshold(row, -limit, f"-{limit:.2f} rad/s", "C3")
+
+    return _joint_grid(
+        logs,
+        out_dir,
+        "joint_speed.png",
+        "Commanded joint velocities against the joint-speed limit",
+        "qdot{i} (rad/s)",
+        lambda log, i: log.qdot[:, i],
+        decorate,
+    )
+
+
+def plot_runs(logs: dict[str, RunLog], out_dir: Path, config: dict[str, Any] | None = None) -> list[Path]:
+    """ee_error.png, clearance.png (with obstacles), joints.png, joint_speed.png: every controller overlaid;
+    ``config`` (the resolved experiment) supplies the distance thresholds."""
+    first = next(iter(logs.values()))
+    clearance = [plot_clearance(logs, out_dir, config or {})] if first.scene.obstacle_ids else []
+    return [plot_error(logs, out_dir), *clearance, plot_joints(logs, out_dir), plot_joint_speeds(logs, out_dir)]
 
 
 def plot_periods(results: dict[str, dict[str, Any]], out_dir: Path) -> Path | None:
     """periods.png: per full cycle, the largest error and the smallest clearance."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     if not any(m.get("per_period") for m in results.values()):
         return None
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    style = styles(list(results))
+    fig, axes = _figure(2, 1, (11, 6.5), sharex=True)
+    top, bottom = axes[0, 0], axes[1, 0]
     for name, metrics in results.items():
         rows = metrics.get("per_period", [])
-        periods = [r["period"] for r in rows]
-        top.plot(periods, [r["ee_error_max_m"] * 1e3 for r in rows], ".-", label=name, lw=0.9)
+        periods = np.array([r["period"] for r in rows], dtype=float)
+        marker = "o" if len(rows) <= 30 else None
+        top.plot(periods, [r["ee_error_max_m"] * 1e3 for r in rows], marker=marker, ms=3, label=name, **style[name])
         if all("min_clearance_m" in r for r in rows):  # absent without obstacles
-            bottom.plot(periods, [r["min_clearance_m"] * 1e2 for r in rows], ".-", label=name, lw=0.9)
-    top.set_ylabel("max EE error (mm)")
+            bottom.plot(periods, [r["min_clearance_m"] * 1e2 for r in rows], marker=marker, ms=3, **style[name])
+    _threshold(top, ERROR_THRESHOLD_M * 1e3, "1 mm", "C3")
+    top.set_ylabel("largest |p_d - p| (mm)")
     top.set_yscale("log")
-    bottom.set_ylabel("min clearance (cm)")
-    bottom.axhline(0.0, color="k", lw=0.8)
-    bottom.set_xlabel("period")
+    _threshold(bottom, 0.0, "0: contact", "k", "-")
+    bottom.set_ylabel("smallest clearance (cm)")
+    bottom.set_xlabel("period (one PB -> PA -> PB cycle)")
     for ax in (top, bottom):
         ax.grid(alpha=0.3)
-    top.legend(fontsize=8, ncol=2)
+    _legend(fig, axes)
     fig.suptitle("Per period: largest tracking error and smallest clearance")
     return save_figure(fig, out_dir / "periods.png")
 
 
 def save_figure(fig: Any, path: Path) -> Path:
     """Lay out, write (to a temporary file, then renamed) and close a figure."""
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     path = Path(path)
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:
+        fig.tight_layout()
     with atomic_path(path) as temporary:
         fig.savefig(temporary, dpi=110)
     plt.close(fig)

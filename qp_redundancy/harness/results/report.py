@@ -19,7 +19,7 @@ from .provenance import provenance_lines
 from .tables import definition_lines, event_lines, per_period_table, summary_table, trend_lines
 
 PACKAGES = ("qp-redundancy", "mujoco", "mink", "osqp", "qpsolvers", "numpy", "scipy", "matplotlib", "pyyaml")
-PLOTS = ("ee_error.png", "clearance.png", "joints.png", "periods.png")
+PLOTS = ("ee_error.png", "clearance.png", "joints.png", "joint_speed.png", "periods.png")
 
 
 def environment_lines() -> list[str]:

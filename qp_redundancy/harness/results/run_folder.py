@@ -36,7 +36,7 @@ def write_results(
         (staging / "metrics.json").write_text(json.dumps(document, indent=2))
         for name, log in logs.items():
             (staging / f"timeseries_{name}.csv").write_text(timeseries_csv(log))
-        plot_runs(logs, staging)
+        plot_runs(logs, staging, config)
         plot_periods(results, staging)
         (staging / "per_period.csv").write_text(per_period_csv(results))
         (staging / "summary.md").write_text(summary)

@@ -1,7 +1,7 @@
 """Parameter sweeps: definition, parallel execution with a cache, results."""
 
 from .definition import Point, Study, Sweep, config_hash, load_sweep
-from .execute import SweepOutcome, print_progress, run_sweep
+from .execute import SweepOutcome, run_sweep, show_progress
 from .output import sweep_rows, write_sweep_results
 
 __all__ = [
@@ -11,8 +11,8 @@ __all__ = [
     "SweepOutcome",
     "config_hash",
     "load_sweep",
-    "print_progress",
     "run_sweep",
+    "show_progress",
     "sweep_rows",
     "write_sweep_results",
 ]

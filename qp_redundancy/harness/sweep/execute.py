@@ -3,7 +3,6 @@ cached at once."""
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,6 +11,7 @@ from typing import Any
 from .. import runner
 from ..config import Experiment
 from ..engine import Job, JobOutcome, run_jobs
+from ..progress import Progress
 from .definition import Sweep
 
 
@@ -61,12 +61,18 @@ def run_sweep(
     return outcome
 
 
-def print_progress(done: int, total: int, outcome: SweepOutcome) -> None:
-    width = 30
-    filled = int(width * done / max(total, 1))
-    bar = "#" * filled + "-" * (width - filled)
-    line = (
-        f"{outcome.sweep.name}: [{bar}] {done}/{total} points ({outcome.cached} cached, {len(outcome.errors)} failed)"
-    )
-    end = "\r" if sys.stderr.isatty() and done < total else "\n"
-    print(line, end=end, file=sys.stderr, flush=True)
+def show_progress(progress: Progress) -> Callable[[int, int, SweepOutcome], None]:
+    """The callback of :func:`run_sweep` that shows ``progress``: a bar over the points (time
+    left included) on a terminal, a line per finished point elsewhere."""
+
+    def report(done: int, total: int, outcome: SweepOutcome) -> None:
+        counts = f"{outcome.cached} cached, {len(outcome.errors)} failed"
+        if progress.current is None:  # the first call: the points found in the cache are done
+            progress.start(outcome.sweep.name, total, "point")
+        progress.update(done)
+        if not progress.bar_shown:
+            progress.note(f"{outcome.sweep.name}: {done}/{total} points ({counts})")
+        if done >= total:
+            progress.finish(None)
+
+    return report

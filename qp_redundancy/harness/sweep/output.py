@@ -9,10 +9,10 @@ from pathlib import Path
 from typing import Any
 
 from ..results.files import write_atomic
-from ..results.plots import save_figure
 from ..results.provenance import provenance
 from ..results.report import write_report
 from .execute import SweepOutcome
+from .plots import plot_studies
 
 TABLE_METRICS = [
     ("ee_error_max_m", "EE err max (mm)", 1e3, "{:.3f}"),
@@ -89,72 +89,6 @@ def rows_markdown(outcome: SweepOutcome, rows: list[dict[str, Any]]) -> str:
             lines.append("| " + " | ".join(cells) + " |")
         parts += lines + [""]
     return "\n".join(parts)
-
-
-def plot_studies(outcome: SweepOutcome, rows: list[dict[str, Any]], out_dir: Path) -> list[Path]:
-    """sweep_<study>.png: metric against value per controller (one axis), or heat maps (two)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    paths = []
-    shown = [
-        ("ee_error_max_m", "EE error max (mm)", 1e3),
-        ("min_clearance_m", "min clearance (cm)", 1e2),
-        ("periods_completed", "periods completed", 1),
-    ]
-    for study in outcome.sweep.studies:
-        ok = [r for r in rows if r["study"] == study.name and r["status"] == "ok"]
-        if not ok or len(study.axes) not in (1, 2):
-            continue
-        controllers = list(dict.fromkeys(r["controller"] for r in ok))
-        if len(study.axes) == 1:
-            axis = study.axes[0]
-            fig, axes = plt.subplots(len(shown), 1, figsize=(8, 2.6 * len(shown)), sharex=True)
-            labels = list(dict.fromkeys(",".join(r[k] for k in axis) for r in ok))
-            for name in controllers:
-                mine = {",".join(r[k] for k in axis): r for r in ok if r["controller"] == name}
-                for ax, (metric, label, scale) in zip(axes, shown):
-                    ax.plot(
-                        range(len(labels)),
-                        [mine[l][metric] * scale if l in mine else np.nan for l in labels],
-                        "o-",
-                        label=name,
-                    )
-                    ax.set_ylabel(label)
-                    ax.grid(alpha=0.3)
-            axes[-1].set_xticks(range(len(labels)), labels)
-            axes[-1].set_xlabel(" , ".join(axis))
-            axes[0].legend(fontsize=8)
-        else:
-            (kx,), (ky,) = (
-                study.axes
-                if all(len(a) == 1 for a in study.axes)
-                else ([",".join(study.axes[0])], [",".join(study.axes[1])])
-            )
-            xs = list(dict.fromkeys(r.get(kx, "") for r in ok))
-            ys = list(dict.fromkeys(r.get(ky, "") for r in ok))
-            fig, axes = plt.subplots(len(controllers), 2, figsize=(11, 3.6 * len(controllers)), squeeze=False)
-            for i, name in enumerate(controllers):
-                for j, (metric, label, scale) in enumerate(shown[:2]):
-                    grid = np.full((len(ys), len(xs)), np.nan)
-                    for r in ok:
-                        if r["controller"] == name:
-                            grid[ys.index(r.get(ky, "")), xs.index(r.get(kx, ""))] = r[metric] * scale
-                    image = axes[i, j].imshow(grid, origin="lower", aspect="auto", cmap="viridis")
-                    for (y, x), v in np.ndenumerate(grid):
-                        axes[i, j].text(x, y, f"{v:.2f}", ha="center", va="center", color="w", fontsize=7)
-                    axes[i, j].set_xticks(range(len(xs)), xs)
-                    axes[i, j].set_yticks(range(len(ys)), ys)
-                    axes[i, j].set_xlabel(kx, fontsize=8)
-                    axes[i, j].set_ylabel(ky, fontsize=8)
-                    axes[i, j].set_title(f"{name}: {label}", fontsize=9)
-                    fig.colorbar(image, ax=axes[i, j])
-        fig.suptitle(f"{outcome.sweep.name}: {study.name}")
-        paths.append(save_figure(fig, out_dir / f"sweep_{study.name}.png"))
-    return paths
 
 
 def write_sweep_results(outcome: SweepOutcome, out_dir: Path, command: list[str] | None = None) -> str:
