@@ -20,8 +20,8 @@ from qp_redundancy.control.params import plain
 from qp_redundancy.harness.config import experiment_from_dict, load_experiment
 from qp_redundancy.harness.metrics import trend
 from qp_redundancy.harness.progress import Progress
-from qp_redundancy.harness.runner import run_experiment
 from qp_redundancy.harness.results.tables import DEFINITIONS, SUMMARY_ROWS
+from qp_redundancy.harness.runner import run_experiment
 from tests.helpers import ROOT, SCENE
 
 SEED = str(ROOT / "experiments" / "seed_pinv.yaml")
