@@ -68,9 +68,9 @@ def trend_lines(results: dict[str, dict[str, Any]]) -> list[str]:
 
     def describe(metrics: dict[str, Any], key: str, scale: float, unit: str) -> str:
         interval = metrics.get(key.replace("_m_per_period", "_ci_m_per_period"))
-        text = f"{metrics[key] * scale:+.4f} {unit}/period"
+        text = f"{metrics[key] * scale:+.3g} {unit}/period"
         if interval:
-            text += f" (95 % CI {interval[0] * scale:+.4f} to {interval[1] * scale:+.4f})"
+            text += f" (95 % CI {interval[0] * scale:+.3g} to {interval[1] * scale:+.3g})"
         return text
 
     out = []
