@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from ..metrics import ERROR_THRESHOLD_M
 from ..results.plots import save_figure, styles
 from .execute import SweepOutcome
 
@@ -106,9 +107,17 @@ def _lines(axes: Any, ok: list[dict[str, Any]], axis: list[str], controllers: li
             )
             ax.set_ylabel(label)
             ax.grid(alpha=0.3)
+    # The thresholds of the task (periods_completed counts the periods before either is crossed).
+    axes[0, 0].axhline(ERROR_THRESHOLD_M * 1e3, color="C3", ls=(0, (2, 2)), lw=1.0, label="1 mm: tracking lost")
+    axes[1, 0].axhline(0.0, color="k", lw=1.0, label="0: contact")
     axes[-1, 0].set_xticks(range(len(labels)), labels)
     axes[-1, 0].set_xlabel(" and ".join(words(k) for k in axis))
-    handles, names = axes[0, 0].get_legend_handles_labels()
+    handles, names = [], []
+    for ax in axes[:2, 0]:
+        for handle, name in zip(*ax.get_legend_handles_labels()):
+            if name not in names:
+                handles.append(handle)
+                names.append(name)
     axes[0, 0].figure.legend(handles, names, loc="outside right upper", fontsize=8, title="controller")
 
 
