@@ -226,10 +226,12 @@ def _sweep(args: argparse.Namespace) -> int:
     _check_workers(args)
     sweep = load_sweep(find_config(args.config), args.overrides)
     out_dir = args.out or Path("results") / sweep.name
+    replaced = _replaced(out_dir)  # the cached points are kept and reused; the tables are rewritten
     outcome = run_sweep(sweep, out_dir, args.workers, args.force, show_progress(Progress()), args.engine, args.address)
     markdown = write_sweep_results(outcome, out_dir, ["qp-redundancy", *args.argv])
     print(markdown)
-    print(f"results written to {out_dir}/", file=sys.stderr)
+    tables = f", replacing the tables and plots of the {replaced}" if replaced else ""
+    print(f"results written to {out_dir}/{tables}", file=sys.stderr)
     return 130 if outcome.interrupted else 0
 
 
