@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import io
+import json
 import re
 import shlex
 import sys
@@ -20,7 +21,7 @@ from qp_redundancy.control.params import plain
 from qp_redundancy.harness.config import experiment_from_dict, load_experiment
 from qp_redundancy.harness.metrics import trend
 from qp_redundancy.harness.progress import Progress
-from qp_redundancy.harness.results.tables import DEFINITIONS, SUMMARY_ROWS
+from qp_redundancy.harness.results.tables import DEFINITIONS, SUMMARY_ROWS, _rows
 from qp_redundancy.harness.runner import run_experiment
 from tests.helpers import ROOT, SCENE
 
@@ -51,7 +52,8 @@ def test_default_run_prints_outcomes_path_and_the_table_last(tmp_path, capsys) -
     assert lines[2].startswith(f"results written to {tmp_path / 'seed'}/")
     table = lines[lines.index("") + 1 :]
     assert table[0].split("|")[1].strip() == "metric (unit)"
-    assert len(table) == len(SUMMARY_ROWS) + 2 and table[-1].startswith("| ticks ")
+    results = json.loads((tmp_path / "seed" / "metrics.json").read_text())["controllers"]
+    assert len(table) == len(_rows(results)) + 2 and table[-1].startswith("| ticks ")
     assert len({len(row) for row in table}) == 1  # aligned: every row equally wide
 
 
@@ -200,10 +202,17 @@ def test_report_states_command_commit_date_and_every_metric(tmp_path, capsys) ->
         commit.group(1),
     )
     assert re.search(r"^- Run on \d{4}-\d\d-\d\d \d\d:\d\d:\d\d UTC$", report, re.M)
-    for key, label, _, _ in SUMMARY_ROWS:
+    results = json.loads((tmp_path / "seed" / "metrics.json").read_text())["controllers"]
+    rows = _rows(results)
+    assert {key for key, *_ in rows} >= {"ee_error_max_m", "min_clearance_m", "min_clearance_by_obstacle_m"}
+    for key, label, *_ in rows:
         assert f"- **{label}**: {DEFINITIONS[key]}." in report
     assert main(["report", str(tmp_path / "seed")]) == 0  # a rewrite keeps the run's provenance
     assert f"- Command: `qp-redundancy run {SEED}" in (tmp_path / "seed" / "report.md").read_text()
+
+
+def test_every_summary_row_is_defined() -> None:
+    assert {key for key, *_ in SUMMARY_ROWS} == set(DEFINITIONS)
 
 
 def test_trend_is_not_swung_by_one_period() -> None:

@@ -47,8 +47,13 @@ def styles(names: list[str]) -> dict[str, dict[str, Any]]:
 
 
 def period_ticks(log: RunLog) -> int:
-    """Ticks in one PB -> PA -> PB cycle."""
-    return max(1, int(round(2 * log.trajectory.leg_time / log.dt)))
+    """Ticks in one period of the path (a PB -> PA -> PB cycle on the line); the whole run if
+    it holds no full period."""
+    bounds = log.trajectory.period_bounds()
+    if not bounds:
+        return max(1, log.ticks)
+    start, end = bounds[0]
+    return max(1, int(round((end - start) / log.dt)))
 
 
 def is_long(logs: dict[str, RunLog]) -> bool:
@@ -277,7 +282,7 @@ def plot_joint_speeds(logs: dict[str, RunLog], out_dir: Path) -> Path:
     """joint_speed.png: each joint's commanded velocity against the speed limit +-v_max."""
 
     def decorate(row: list[Any], i: int, log: RunLog) -> None:
-        limit = log.velocity_limit
+        limit = float(np.broadcast_to(log.velocity_limit, (log.scene.nv,))[i])  # one for all, or per joint
         _threshold(row, limit, f"limit {limit:.2f} rad/s", "C3")
         _threshold(row, -limit, f"-{limit:.2f} rad/s", "C3")
 

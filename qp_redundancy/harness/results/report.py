@@ -40,7 +40,7 @@ def _run_sections(folder: Path) -> list[str]:
     results = document["controllers"]
     title = document["config"].get("name", folder.name) + (" (partial)" if document.get("partial") else "")
     parts = [f"# {title}", "", *provenance_lines(document.get("provenance")), "", summary_table(results), ""]
-    parts += ["## What the figures are", "", *definition_lines(), ""]
+    parts += ["## What the figures are", "", *definition_lines(results), ""]
     events = event_lines(results, limit=10)
     if events:
         parts += ["## Where the task was not met", "", "```", *events, "```", ""]

@@ -36,10 +36,11 @@ SUMMARY_ROWS: list[tuple[str, str, float, str]] = [
 DEFINITIONS: dict[str, str] = {
     "ee_error_max_m": "largest end-effector position error |p_d - p| over every tick",
     "ee_error_rms_m": "root mean square of |p_d - p| over every tick",
-    "endpoint_error_max_m": "largest |p_d - p| at the ticks where the reference arrives at PA or PB",
+    "ee_orientation_error_max_rad": "largest angle of R_d^T R, desired against actual end-effector orientation "
+    "(paths that give one)",
+    "endpoint_error_max_m": "largest |p_d - p| at the ticks where the reference arrives at a waypoint (PA, PB)",
     "min_clearance_m": "smallest signed distance between any arm link capsule and any obstacle (< 0: inside)",
-    "clearance_red": "smallest signed distance between the arm and obstacle_red",
-    "clearance_green": "smallest signed distance between the arm and obstacle_green",
+    "min_clearance_by_obstacle_m": "smallest signed distance between any arm link capsule and this obstacle",
     "joint_limit_violations": "ticks at which a joint is beyond its range by more than 1e-6 rad",
     "joint_velocity_violations": "ticks at which a joint speed exceeds the experiment's velocity_limit by > 1e-6 rad/s",
     "min_joint_limit_margin_rad": "smallest distance of any joint to the nearer end of its range, "
@@ -49,8 +50,8 @@ DEFINITIONS: dict[str, str] = {
     "tick_time_p99_us": "99th percentile of that time (machine-dependent, sensitive to load)",
     "solver_failures": "ticks at which the QP solver did not return a solution and the fallback was used",
     "contacts": "arm-obstacle contacts reported by the physics (dynamic plant only)",
-    "periods_completed": "full PB -> PA -> PB cycles ending before the first tick at which the task fails "
-    "(error > 1 mm, clearance < 0, a joint out of range or over the speed limit)",
+    "periods_completed": "full periods of the path (PB -> PA -> PB on the line) ending before the first tick "
+    "at which the task fails (error > 1 mm, clearance < 0, a joint out of range or over the speed limit)",
     "ee_error_growth_m_per_period": "Theil-Sen slope of each period's largest |p_d - p| against the period number",
     "clearance_change_m_per_period": "Theil-Sen slope of each period's smallest clearance against the period number",
     "ticks": "control ticks simulated (dt apart)",
@@ -58,9 +59,9 @@ DEFINITIONS: dict[str, str] = {
 """One line per row of :data:`SUMMARY_ROWS`: what the figure measures (report.md prints them)."""
 
 
-def definition_lines() -> list[str]:
-    """Markdown: each summary row's label and its definition."""
-    return [f"- **{label}**: {DEFINITIONS[key]}." for key, label, _, _ in SUMMARY_ROWS]
+def definition_lines(results: dict[str, dict[str, Any]]) -> list[str]:
+    """Markdown: the label and the definition of each row of the summary table of ``results``."""
+    return [f"- **{label}**: {DEFINITIONS[key]}." for key, label, _, _, _ in _rows(results)]
 
 
 def trend_lines(results: dict[str, dict[str, Any]]) -> list[str]:
@@ -78,9 +79,12 @@ def trend_lines(results: dict[str, dict[str, Any]]) -> list[str]:
         count = len(metrics.get("per_period", []))
         if count < 2:
             continue
-        growth = describe(metrics, "ee_error_growth_m_per_period", 1e6, "um")
-        change = describe(metrics, "clearance_change_m_per_period", 1e3, "mm")
-        out.append(f"- {name} ({count} periods): error growth {growth}; clearance change {change}")
+        text = (
+            f"- {name} ({count} periods): error growth {describe(metrics, 'ee_error_growth_m_per_period', 1e6, 'um')}"
+        )
+        if "clearance_change_m_per_period" in metrics:  # absent without obstacles
+            text += f"; clearance change {describe(metrics, 'clearance_change_m_per_period', 1e3, 'mm')}"
+        out.append(text)
     return out
 
 
@@ -217,7 +221,10 @@ def aligned_table(results: dict[str, dict[str, Any]]) -> str:
     terminal: the same rows and figures as :func:`summary_table`, each label with its unit."""
     names = list(results)
     rows = [["metric (unit)", *names]]
-    rows += [[label, *(_cell(results[n], key, scale, fmt) for n in names)] for key, label, scale, fmt in SUMMARY_ROWS]
+    rows += [
+        [label, *(_cell(results[n], key, scale, fmt, obstacle) for n in names)]
+        for key, label, scale, fmt, obstacle in _rows(results)
+    ]
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
 
     def line(cells: list[str]) -> str:
