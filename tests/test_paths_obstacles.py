@@ -49,7 +49,7 @@ def test_no_obstacles_is_a_valid_experiment_without_clearance_figures(tmp_path, 
     path = tmp_path / "free.yaml"
     path.write_text(json.dumps(config))
     out = tmp_path / "out"
-    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    assert main(["run", str(path), "--out", str(out)]) == 0  # the default output ends with the table
     printed = capsys.readouterr().out
     assert "nan" not in printed and "clearance" not in printed
     document = json.loads((out / "metrics.json").read_text())

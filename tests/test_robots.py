@@ -186,7 +186,7 @@ def test_a_robot_with_unusual_names_runs_the_comparison_from_yaml_alone(tmp_path
     config = tmp_path / "unusual.yaml"
     config.write_text(UNUSUAL_YAML)
     out = tmp_path / "out"
-    assert main(["run", str(config), "--out", str(out), "--quiet"]) == 0
+    assert main(["run", str(config), "--out", str(out)]) == 0  # the default output ends with the table
     printed = capsys.readouterr().out
     assert "min clearance pillar_a (cm)" in printed and "min clearance block_b (cm)" in printed
     assert "nan" not in printed
