@@ -220,14 +220,22 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from .harness.progress import Progress
-    from .harness.sweep import load_sweep, run_sweep, show_progress, write_sweep_results
+    from .harness.progress import JobProgress, Progress
+    from .harness.sweep import load_sweep, run_sweep, write_sweep_results
 
     _check_workers(args)
     sweep = load_sweep(find_config(args.config), args.overrides)
     out_dir = args.out or Path("results") / sweep.name
     replaced = _replaced(out_dir)  # the cached points are kept and reused; the tables are rewritten
-    outcome = run_sweep(sweep, out_dir, args.workers, args.force, show_progress(Progress()), args.engine, args.address)
+    outcome = run_sweep(
+        sweep,
+        out_dir,
+        args.workers,
+        args.force,
+        JobProgress(Progress(), sweep.name, "point"),
+        args.engine,
+        args.address,
+    )
     markdown = write_sweep_results(outcome, out_dir, ["qp-redundancy", *args.argv])
     print(markdown)
     tables = f", replacing the tables and plots of the {replaced}" if replaced else ""
@@ -238,13 +246,22 @@ def _sweep(args: argparse.Namespace) -> int:
 def _benchmark(args: argparse.Namespace) -> int:
     import time
 
-    from .harness.benchmark import load_suite, print_progress, run_benchmark, write_benchmark_results
+    from .harness.benchmark import load_suite, run_benchmark, write_benchmark_results
+    from .harness.progress import JobProgress, Progress
 
     _check_workers(args)
     started = time.perf_counter()
     suite = load_suite(find_config(args.config), args.overrides)
     out_dir = args.out or Path("results") / suite.name
-    outcome = run_benchmark(suite, out_dir, args.engine, args.workers, args.address, args.force, print_progress)
+    outcome = run_benchmark(
+        suite,
+        out_dir,
+        args.engine,
+        args.workers,
+        args.address,
+        args.force,
+        JobProgress(Progress(), suite.name, "scene"),
+    )
     wall_time_s = time.perf_counter() - started
     markdown = write_benchmark_results(outcome, out_dir, wall_time_s)
     print(markdown)

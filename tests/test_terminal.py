@@ -111,6 +111,24 @@ def test_progress_lines_off_a_terminal() -> None:
     assert re.fullmatch(r"a: 10 frames in \d\.\d s\nb: 10 frames in \d\.\d s\n", stream.getvalue())
 
 
+@pytest.mark.parametrize("terminal", [True, False])
+def test_job_progress_of_sweeps_and_benchmarks(terminal) -> None:
+    from types import SimpleNamespace
+
+    from qp_redundancy.harness.progress import JobProgress
+
+    stream = Terminal() if terminal else io.StringIO()
+    report = JobProgress(Progress(stream=stream), "suite", "scene")
+    outcome = SimpleNamespace(cached=1, errors={})
+    for done in (1, 2, 3):  # the first call counts the cached scene
+        report(done, 3, outcome)
+    shown = stream.getvalue()
+    if terminal:
+        assert "\r" in shown and "scene/s" in shown and "cached" not in shown  # a bar, no plain lines
+    else:
+        assert shown.splitlines() == [f"suite: {k}/3 scenes (1 cached, 0 failed)" for k in (1, 2, 3)]
+
+
 def test_simulate_reports_progress_every_n_ticks() -> None:
     from qp_redundancy.control.controllers import PseudoinverseController
     from qp_redundancy.control.scene import Scene

@@ -80,3 +80,29 @@ class Progress:
             self._bar.write(line, file=self.stream)
         else:
             print(line, file=self.stream, flush=True)
+
+
+class JobProgress:
+    """The progress callback of the job engines (sweep points, benchmark scenes):
+    ``(done, total, outcome)``, ``outcome`` carrying ``cached`` (a count) and ``errors`` (a
+    mapping). On a terminal a bar over the jobs, time left included; elsewhere a line per
+    finished job.
+
+    Args:
+        progress: where to show it.
+        label: the sweep's or suite's name.
+        unit: what a job is ("point", "scene").
+    """
+
+    def __init__(self, progress: Progress, label: str, unit: str):
+        self.progress, self.label, self.unit = progress, label, unit
+
+    def __call__(self, done: int, total: int, outcome: Any) -> None:
+        counts = f"{outcome.cached} cached, {len(outcome.errors)} failed"
+        if self.progress.current is None:  # the first call: the jobs found in the cache are done
+            self.progress.start(self.label, total, self.unit)
+        self.progress.update(done)
+        if not self.progress.bar_shown:
+            self.progress.note(f"{self.label}: {done}/{total} {self.unit}s ({counts})")
+        if done >= total:
+            self.progress.finish(None)

@@ -2,7 +2,7 @@
 with a cache, a controller-free feasibility ceiling per scene, and their statistics."""
 
 from .definition import BenchmarkScene, FeasibilitySettings, Suite, load_suite
-from .execute import BenchmarkOutcome, print_progress, run_benchmark, run_scene
+from .execute import BenchmarkOutcome, run_benchmark, run_scene
 from .feasibility import CeilingResult, clearance, clearance_ceiling
 from .output import write_benchmark_results
 from .summary import scene_rows, summarise, wilson_interval
@@ -16,7 +16,6 @@ __all__ = [
     "clearance",
     "clearance_ceiling",
     "load_suite",
-    "print_progress",
     "run_benchmark",
     "run_scene",
     "scene_rows",

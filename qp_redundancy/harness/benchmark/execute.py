@@ -4,7 +4,6 @@ clearance and its feasibility ceiling, each finished scene cached at once."""
 from __future__ import annotations
 
 import logging
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -126,14 +125,3 @@ def run_benchmark(
     outcome.results, outcome.errors, outcome.cached = done.results, done.errors, done.cached
     outcome.interrupted = done.interrupted
     return outcome
-
-
-def print_progress(done: int, total: int, outcome: BenchmarkOutcome) -> None:
-    width = 30
-    filled = int(width * done / max(total, 1))
-    bar = "#" * filled + "-" * (width - filled)
-    line = (
-        f"{outcome.suite.name}: [{bar}] {done}/{total} scenes ({outcome.cached} cached, {len(outcome.errors)} failed)"
-    )
-    end = "\r" if sys.stderr.isatty() and done < total else "\n"
-    print(line, end=end, file=sys.stderr, flush=True)

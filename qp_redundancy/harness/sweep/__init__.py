@@ -1,7 +1,7 @@
 """Parameter sweeps: definition, parallel execution with a cache, results."""
 
 from .definition import Point, Study, Sweep, config_hash, load_sweep
-from .execute import SweepOutcome, run_sweep, show_progress
+from .execute import SweepOutcome, run_sweep
 from .output import sweep_rows, write_sweep_results
 
 __all__ = [
@@ -12,7 +12,6 @@ __all__ = [
     "config_hash",
     "load_sweep",
     "run_sweep",
-    "show_progress",
     "sweep_rows",
     "write_sweep_results",
 ]

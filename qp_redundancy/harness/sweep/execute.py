@@ -11,7 +11,6 @@ from typing import Any
 from .. import runner
 from ..config import Experiment
 from ..engine import Job, JobOutcome, run_jobs
-from ..progress import Progress
 from .definition import Sweep
 
 
@@ -59,20 +58,3 @@ def run_sweep(
     outcome.metrics, outcome.errors, outcome.cached = done.results, done.errors, done.cached
     outcome.interrupted = done.interrupted
     return outcome
-
-
-def show_progress(progress: Progress) -> Callable[[int, int, SweepOutcome], None]:
-    """The callback of :func:`run_sweep` that shows ``progress``: a bar over the points (time
-    left included) on a terminal, a line per finished point elsewhere."""
-
-    def report(done: int, total: int, outcome: SweepOutcome) -> None:
-        counts = f"{outcome.cached} cached, {len(outcome.errors)} failed"
-        if progress.current is None:  # the first call: the points found in the cache are done
-            progress.start(outcome.sweep.name, total, "point")
-        progress.update(done)
-        if not progress.bar_shown:
-            progress.note(f"{outcome.sweep.name}: {done}/{total} points ({counts})")
-        if done >= total:
-            progress.finish(None)
-
-    return report
