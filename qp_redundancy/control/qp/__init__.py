@@ -4,8 +4,16 @@ Every backend solves
 
     min_x 1/2 x^T P x + q^T x   s.t.   G x <= h,   A x = b,   lb <= x <= ub (or lb <= B x <= ub)
 
-and returns a :class:`QpSolution`; none raises on a failed solve. ``osqp`` is the persistent
-OSQP workspace of :mod:`.osqp_`; any other name is a solver of qpsolvers (:mod:`.qpsolvers_`).
+and returns a :class:`QpSolution`; none raises on a failed solve. By name:
+
+- ``osqp``: the persistent OSQP workspace of :mod:`.osqp_` (the default; ADMM, then an
+  active-set refinement that makes it exact);
+- ``daqp_exact``: DAQP called directly, persistent and warm-started, at tolerances that make it
+  exact (:mod:`.daqp_`);
+- ``quadprog_exact``: quadprog, the exact reference the other two are checked against
+  (:mod:`.quadprog_`, needs the optional quadprog package);
+- any other name: a solver of qpsolvers, set up anew every call (:mod:`.qpsolvers_`), at that
+  solver's own settings (``daqp`` there is DAQP at its default tolerances).
 """
 
 from __future__ import annotations
@@ -13,33 +21,61 @@ from __future__ import annotations
 import qpsolvers
 
 from ...errors import ConfigError
+from . import daqp_, osqp_, quadprog_
 from .base import QpBackend, QpSolution
-from .osqp_ import OsqpBackend, check_settings
+from .daqp_ import DaqpBackend
+from .osqp_ import OsqpBackend
 from .qpsolvers_ import QpsolversBackend
+from .quadprog_ import QuadprogBackend
+
+DIRECT_BACKENDS: dict[str, type[QpBackend]] = {
+    "osqp": OsqpBackend,
+    "daqp_exact": DaqpBackend,
+    "quadprog_exact": QuadprogBackend,
+}
+"""The backends called directly (persistent where the solver allows), by solver name."""
 
 
 def check_backend(solver: str, settings: dict[str, object]) -> None:
     """Raise ConfigError (key ``solver`` or ``solver_settings``, no source) if ``solver`` is
     not installed or OSQP would refuse ``settings``."""
-    if solver == "osqp":
+    checks = {"osqp": osqp_.check_settings, "daqp_exact": daqp_.check_settings}
+    if solver in checks:
         try:
-            check_settings(settings)
+            checks[solver](settings)
         except ValueError as exc:
             raise ConfigError("", "solver_settings", str(exc)) from None
+    elif solver == "quadprog_exact":
+        if not quadprog_.installed():
+            raise ConfigError(
+                "", "solver", "quadprog_exact needs the quadprog package (pip install qp-redundancy[test])"
+            )
+        if settings:
+            raise ConfigError("", "solver_settings", "quadprog_exact takes no settings")
     elif solver not in qpsolvers.available_solvers:
-        installed = ", ".join(sorted(qpsolvers.available_solvers))
+        installed = ", ".join(sorted([*qpsolvers.available_solvers, *DIRECT_BACKENDS]))
         raise ConfigError("", "solver", f"expected an installed QP solver ({installed}), got {solver!r}")
 
 
 def make_backend(solver: str = "osqp", **settings: object) -> QpBackend:
-    """The persistent OSQP workspace for ``"osqp"``; any other qpsolvers backend by name.
+    """The backend called ``solver`` (see the module), with ``settings`` over its defaults.
 
     Raises:
         ValueError: an unknown solver or setting.
     """
-    if solver == "osqp":
-        return OsqpBackend(**settings)
+    if solver in DIRECT_BACKENDS:
+        return DIRECT_BACKENDS[solver](**settings)
     return QpsolversBackend(solver, **settings)
 
 
-__all__ = ["OsqpBackend", "QpBackend", "QpSolution", "QpsolversBackend", "check_backend", "make_backend"]
+__all__ = [
+    "DIRECT_BACKENDS",
+    "DaqpBackend",
+    "OsqpBackend",
+    "QuadprogBackend",
+    "QpBackend",
+    "QpSolution",
+    "QpsolversBackend",
+    "check_backend",
+    "make_backend",
+]

@@ -7,6 +7,20 @@ is fixed at the first solve;
 later solves write the new numbers straight into the workspace and start from the previous
 primal-dual solution (and, should that fail, once more from zero). Only a change of the
 problem's shape triggers a new setup.
+
+ADMM meets the constraints and the optimality conditions only to its tolerances, and when
+bounds bind that leaves errors far above them (up to 0.27 rad/s on the comparison with the
+speed limit at 0.3 rad/s). So every solution is refined: the rows OSQP's multipliers mark as
+active define an equality-constrained problem whose KKT system is solved directly,
+
+    [P  C_a'] [x  ]   [-q  ]
+    [C_a  0 ] [lam] = [ b_a],
+
+and the result is accepted when it is feasible, its multipliers have the right signs and it
+meets the KKT equations, all to 1e-12 relative: it is then the exact minimiser. Otherwise
+(a degenerate vertex, a wrong active-set guess) the tick is solved by the exact active-set
+backend (:mod:`.daqp_`). OSQP's own polishing does the same refinement but prints a line on
+every solve whose active set is empty and has no such fallback.
 """
 
 from __future__ import annotations
@@ -18,6 +32,7 @@ import osqp
 import scipy.sparse as sp
 
 from .base import QpBackend, QpSolution, checked
+from .daqp_ import DaqpBackend
 
 DEFAULT_SETTINGS: dict[str, object] = {
     "eps_abs": 1e-8,
@@ -32,6 +47,12 @@ DEFAULT_SETTINGS: dict[str, object] = {
     "adaptive_rho_interval": 25,
 }
 _INFINITY = 1e30  # OSQP's infinity
+# A multiplier larger than this marks its row active (OSQP's duals are accurate to about
+# its tolerance, 1e-8; an inactive row's multiplier is zero to that accuracy).
+ACTIVE_MULTIPLIER = 1e-7
+# The refined solution must meet feasibility, multiplier signs and the KKT equations to
+# this, relative to the size of the numbers involved.
+REFINE_TOLERANCE = 1e-12
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
 
 
@@ -91,6 +112,8 @@ class OsqpBackend(QpBackend):
         self.settings = {**DEFAULT_SETTINGS, **settings}
         self._workspace: Any = None  # the extension's solver object behind osqp.OSQP
         self._key: tuple[int, int, int, int, bool] | None = None
+        self._fallback: DaqpBackend | None = None
+        self.fallbacks = 0  # solves the refinement could not certify, given to DAQP
 
     def solve(
         self,
@@ -147,8 +170,55 @@ class OsqpBackend(QpBackend):
             self._workspace.solve()
         info = self._workspace.info
         if info.status_val == _SOLVED:
-            return checked(self._workspace.solution.x, "solved", True)
-        return QpSolution(None, False, str(info.status))
+            solution = self._workspace.solution
+            refined = self._refine(P, q, solution.x, solution.y)
+            if refined is not None:
+                return checked(refined, "solved", True)
+        # No exact answer from OSQP: the exact active-set backend decides this tick.
+        self.fallbacks += 1
+        if self._fallback is None:
+            self._fallback = DaqpBackend()
+        return self._fallback.solve(P, q, G, h, A, b, lb, ub, B)
+
+    def _refine(self, P: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
+        """The exact minimiser on the active set OSQP's multipliers y name, or None when it
+        fails a check (see the module)."""
+        C, l, u = self._C, self._l, self._u
+        upper = (y > ACTIVE_MULTIPLIER) | self._equality
+        lower = (y < -ACTIVE_MULTIPLIER) & ~upper
+        active = upper | lower
+        n, k = len(q), int(np.count_nonzero(active))
+        if k == 0:
+            candidate = np.linalg.solve(P, -q)
+            multipliers = np.zeros(0)
+        else:
+            rows = C[active]
+            K = np.zeros((n + k, n + k))
+            K[:n, :n] = P
+            K[:n, n:] = rows.T
+            K[n:, :n] = rows
+            rhs = np.concatenate([-q, np.where(upper[active], u[active], l[active])])
+            try:
+                solution = np.linalg.solve(K, rhs)
+            except np.linalg.LinAlgError:  # dependent active rows: a degenerate vertex
+                return None
+            candidate, multipliers = solution[:n], solution[n:]
+        scale = 1.0 + float(np.abs(x).max(initial=0.0))
+        value = C @ candidate
+        if (value > u + REFINE_TOLERANCE * (1.0 + np.abs(u))).any() or (
+            value < l - REFINE_TOLERANCE * (1.0 + np.abs(l))
+        ).any():
+            return None
+        sides = upper[active] & ~self._equality[active]
+        signs = np.where(sides, multipliers, -multipliers)
+        if (
+            signs[~self._equality[active]] < -REFINE_TOLERANCE * (1.0 + float(np.abs(multipliers).max(initial=0.0)))
+        ).any():
+            return None
+        gradient = P @ candidate + q + (C[active].T @ multipliers if k else 0.0)
+        if float(np.abs(gradient).max()) > REFINE_TOLERANCE * scale * (1.0 + float(np.abs(P).max())):
+            return None
+        return candidate
 
     def _allocate(self, key: tuple[int, int, int, int, bool]) -> None:
         """Buffers and the fixed pattern for a new problem shape; the next solve sets up."""
@@ -163,6 +233,8 @@ class OsqpBackend(QpBackend):
         self._l = np.full(m, -_INFINITY)
         self._u = np.full(m, _INFINITY)
         self._triu = upper_triangle_order(n)
+        self._equality = np.zeros(m, dtype=bool)
+        self._equality[m_box + m_ineq :] = True
         self._key = key
         self._workspace = None
 
