@@ -39,7 +39,7 @@ def with_solver(experiment: Experiment, name: str, solver: str, velocity_limit: 
 def max_deviation(
     experiment: Experiment, name: str, solvers: list[str], velocity_limit: float | None, ticks: int
 ) -> dict[str, float]:
-    """max |qdot_solver - qdot_exact| over ``ticks`` ticks (rad/s) of controller ``name``, for
+    """Max |qdot_solver - qdot_exact| over ``ticks`` ticks (rad/s) of controller ``name``, for
     every solver of ``solvers``, the loop driven by the exact reference."""
     reference = with_solver(experiment, name, "quadprog_exact", velocity_limit)
     tested = {solver: with_solver(experiment, name, solver, velocity_limit) for solver in solvers}

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated
 
 import mink
-import mujoco
+import numpy as np
 
 from ..params import Ge, Gt
 from .base import BuildContext, TaskSpec, register_task
@@ -16,16 +16,20 @@ if TYPE_CHECKING:
     from ..state import Reference
 
 
-class EndEffectorPositionTask(mink.FrameTask):
+class EndEffectorPositionTask(mink.Task):
     """Track the reference with the position of the end-effector site; orientation is free.
 
-    A mink frame task with zero orientation cost whose target is moved every tick to
+    A mink task with three rows, the site's position error and its position Jacobian straight
+    from MuJoCo (no SE(3) logarithm: no orientation is asked for),
 
-        p* = p + dt (v_d + a_d dt / 2 + k (p_d - p)),   R* = R(q),
+        e = p - p*,   J = d p / d q,   p* = p + dt (v_d + a_d dt / 2 + k (p_d - p)),
 
-    so that the QP asks J_ee dq = p* - p: the reference velocity (and its first-order change)
-    is fed forward and the position error is fed back with gain k in 1/s, as in the
-    pseudoinverse law. With a perfect model and k = 0 the reference is followed with no lag.
+    so that the QP asks J dq = p* - p (mink's J dq = -alpha e with alpha = 1): the reference
+    velocity (and its first-order change) is fed forward and the position error is fed back
+    with gain k in 1/s, as in the pseudoinverse law. With a perfect model and k = 0 the
+    reference is followed with no lag. This is mink's FrameTask with zero orientation cost and
+    its target orientation at the current one, whose position rows are R^T (p - p*) and R^T J:
+    the same cost, since R is orthogonal.
 
     Args:
         kinematics: the controller's per-tick cache.
@@ -35,26 +39,41 @@ class EndEffectorPositionTask(mink.FrameTask):
     """
 
     def __init__(self, kinematics: Kinematics, cost: float, gain: float, dt: float):
-        site = kinematics.model.site(kinematics.scene.ee_site_id).name
-        super().__init__(site, "site", position_cost=cost, orientation_cost=0.0, gain=1.0)
+        super().__init__(cost=np.full(3, float(cost)), gain=1.0)
         self.kinematics = kinematics
         self.feedback_gain = float(gain)
         self.dt = float(dt)
-        self.set_target(mink.SE3.identity())
+        self.target_position = kinematics.ee_position().copy()  # p* (m)
+        self._weighted_jacobian = np.zeros((3, kinematics.scene.nv))
+        self._weighted_error = np.zeros(3)
 
     def set_reference(self, reference: Reference) -> None:
         """Place the target for this tick (call after ``kinematics.update``)."""
-        kinematics = self.kinematics
-        p = kinematics.ee_position()
+        p = self.kinematics.ee_position()
         dt = self.dt
         step = dt * (
             reference.velocity + 0.5 * dt * reference.acceleration + self.feedback_gain * (reference.position - p)
         )
-        target = self.transform_target_to_world
-        assert target is not None  # set in __init__
-        pose = target.wxyz_xyz  # updated in place, wxyz then xyz
-        mujoco.mju_mat2Quat(pose[:4], kinematics.data.site_xmat[kinematics.scene.ee_site_id])
-        pose[4:] = p + step
+        np.add(p, step, out=self.target_position)
+
+    def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
+        """E = p - p* (m)."""
+        return np.asarray(self.kinematics.at(configuration).ee_position() - self.target_position)
+
+    def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
+        """J = d p / d q (3 x nv, m/rad), MuJoCo's site Jacobian."""
+        return self.kinematics.at(configuration).ee_jacobian()
+
+    def compute_qp_residual(self, configuration: mink.Configuration) -> tuple[np.ndarray, np.ndarray, float]:
+        """(c J, -c alpha e, mu) written into preallocated arrays (valid until the next call)."""
+        kinematics = self.kinematics.at(configuration)
+        scale = -self.gain * self.cost
+        np.subtract(kinematics.ee_position(), self.target_position, out=self._weighted_error)
+        self._weighted_error *= scale
+        np.multiply(kinematics.ee_jacobian(), self.cost[:, None], out=self._weighted_jacobian)
+        w = self._weighted_error
+        mu = self.lm_damping * float(w @ w) if self.lm_damping else 0.0
+        return self._weighted_jacobian, w, mu
 
 
 @register_task
