@@ -83,6 +83,9 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("config", type=Path, nargs="?", default=Path("compare"), help="experiment YAML or name")
     bench.add_argument("--ticks", type=int, default=None, help="ticks to time (default: the whole run)")
     bench.add_argument("--json", type=Path, default=None, help="also write every figure to this JSON file")
+    bench.add_argument(
+        "--skip-memory", action="store_true", help="do not run long_horizon.yaml for its peak memory (minutes)"
+    )
     commands.add_parser("experiments", help="list the experiments shipped with the package")
     return parser
 
@@ -206,7 +209,7 @@ def _bench(args: argparse.Namespace) -> int:
 
     if args.ticks is not None and args.ticks < 1:
         raise ConfigError("--ticks", "--ticks", f"expected a positive number of ticks, got {args.ticks}")
-    result = run_benchmark(args.config, args.ticks)
+    result = run_benchmark(args.config, args.ticks, memory=not args.skip_memory)
     print(format_benchmark(result))
     if args.json:
         write_atomic(args.json, json.dumps(result, indent=2))

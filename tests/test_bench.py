@@ -36,26 +36,39 @@ def test_persistent_backend_equals_naive_mink_path_on_every_tick() -> None:
 
 def test_bench_command_prints_and_writes_every_figure(tmp_path, capsys) -> None:
     out = tmp_path / "bench.json"
-    assert main(["bench", str(ROOT / "experiments" / "compare.yaml"), "--ticks", "40", "--json", str(out)]) == 0
+    assert (
+        main(
+            ["bench", str(ROOT / "experiments" / "compare.yaml"), "--ticks", "40", "--json", str(out), "--skip-memory"]
+        )
+        == 0
+    )
     printed = capsys.readouterr().out
     assert "naive_mink_osqp" in printed and "targets" in printed
     figures = json.loads(out.read_text())
-    assert set(figures["controllers"]) == {
-        "pinv_midpoint",
-        "pinv_obstacle",
-        "weighted_qp",
-        "hierarchical_qp",
-        "safety_first_qp",
-        "mink_ik",
-    }
-    for row in figures["controllers"].values():
+    qp = {"weighted_qp", "hierarchical_qp", "safety_first_qp"}
+    assert set(figures["controllers"]) == (
+        {"pinv_midpoint", "pinv_obstacle", "mink_ik"} | qp | {f"{n}_daqp_exact" for n in qp}
+    )
+    for name, row in figures["controllers"].items():
         assert row["median_us"] > 0 and row["p99_us"] >= row["median_us"]
-    assert set(figures["scaling_us"]) == {"2", "8", "32"}
+        if name in qp or name.startswith("pinv") or name.endswith("_exact"):
+            expected = "none" if name.startswith("pinv") else "daqp_exact" if "exact" in name else "osqp"
+            assert row["solver"] == expected
+    assert set(figures["scaling_us"]) == {"2", "8", "32", "128"}
+    assert figures["mink_daqp"]["median_us"] > 0
+    assert set(figures["exactness_rad_s"]) == {"osqp", "exact"}
+    for backend in figures["exactness_rad_s"].values():
+        assert set(backend) == {"nominal", "binding"} and all(v >= 0 for v in backend.values())
+    assert figures["long_horizon_peak_rss_mb"] is None
     assert figures["naive_mink_osqp"]["median_us"] > 0 and figures["pseudoinverse"]["median_us"] > 0
     assert figures["compare_wall_s"] > 0
     assert set(figures["targets"]) == {
         "weighted_vs_pseudoinverse",
+        "weighted_exact_vs_pseudoinverse",
+        "hierarchical_vs_pseudoinverse",
         "naive_vs_weighted",
-        "hierarchical_vs_weighted",
-        "scaling_32_vs_2",
+        "mink_daqp_vs_weighted",
+        "scaling_128_vs_2",
+        "exactness_osqp_rad_s",
+        "exactness_exact_rad_s",
     }

@@ -1,5 +1,7 @@
-"""Benchmark: QP controller tick times against the pseudoinverse law and the naive mink path,
-measured in one process on the same ticks, plus obstacle scaling and the experiment's wall time.
+"""Benchmark: QP controller tick times (OSQP and the exact DAQP backend) against the
+pseudoinverse law and the naive mink paths (``mink.solve_ik`` with OSQP and with DAQP), measured
+in one process on the same ticks; obstacle scaling; every backend's distance from the exact
+solution; the experiment's wall time and the long-horizon run's peak memory.
 
 Machines are shared and noisy, so every figure that is compared is measured interleaved with
 the figures it is compared with (same ticks, rotating order) and only ratios are judged.
@@ -9,6 +11,9 @@ from __future__ import annotations
 
 import copy
 import math
+import resource
+import subprocess
+import sys
 import time
 import warnings
 from dataclasses import dataclass
@@ -19,12 +24,14 @@ import mink
 import numpy as np
 
 from ..control.controllers import Controller, WeightedQpController, WeightedQpParams
+from ..control.controllers.qp_stack import QpParams
 from ..control.qp.osqp_ import DEFAULT_SETTINGS
 from ..control.scene import Scene
 from ..control.state import Reference, State
 from ..control.tasks import ObstacleDistanceSpec
 from ..errors import ConfigError
 from .config import Experiment, load_experiment
+from .exactness import exactness
 from .runner import build_scene, build_trajectory, run_experiment
 
 # The naive path solves with the same OSQP settings, from a cold start every tick.
@@ -36,12 +43,18 @@ def naive_settings(params: WeightedQpParams) -> dict[str, Any]:
     return {**NAIVE_SETTINGS, **{k: v for k, v in params.solver_settings.items() if k != "warm_starting"}}
 
 
-SCALING_COUNTS = (2, 8, 32)
+SCALING_COUNTS = (2, 8, 32, 128)
+EXACT_SOLVER = "daqp_exact"
 TARGETS = {
-    "weighted_vs_pseudoinverse": ("weighted QP tick <= 3 x the original law's", 3.0, "<="),
-    "naive_vs_weighted": ("weighted QP at least 4 x faster than naive mink.solve_ik", 4.0, ">="),
-    "hierarchical_vs_weighted": ("hierarchical QP (3 levels) <= 2.5 x weighted", 2.5, "<="),
-    "scaling_32_vs_2": ("32 obstacles <= 3 x the tick with 2", 3.0, "<="),
+    "weighted_vs_pseudoinverse": ("weighted QP (OSQP) tick <= 1.3 x the pseudoinverse law's", 1.3, "<="),
+    "weighted_exact_vs_pseudoinverse": ("weighted QP (exact DAQP) <= 1.1 x the pseudoinverse law's", 1.1, "<="),
+    "hierarchical_vs_pseudoinverse": ("hierarchical QP (3 levels) <= 2.5 x the pseudoinverse law's", 2.5, "<="),
+    "naive_vs_weighted": ("naive mink.solve_ik with OSQP >= 10 x the weighted QP tick", 10.0, ">="),
+    "mink_daqp_vs_weighted": ("mink.solve_ik with DAQP >= 1.5 x the weighted QP tick", 1.5, ">="),
+    "scaling_128_vs_2": ("128 obstacles <= 2 x the tick with 2", 2.0, "<="),
+    "exactness_osqp_rad_s": ("OSQP within 1e-6 rad/s of the exact solution (nominal and binding)", 1e-6, "<="),
+    "exactness_exact_rad_s": ("exact backend within 1e-9 rad/s of the exact solution", 1e-9, "<="),
+    "long_horizon_peak_rss_mb": ("long_horizon.yaml peak resident memory <= 200 MB", 200.0, "<="),
 }
 
 
@@ -49,6 +62,11 @@ class NaiveMinkWeightedQp(WeightedQpController):
     """The weighted QP through ``mink.solve_ik(..., solver="osqp")``: the same tasks, limits
     and damping, but the dense problem is rebuilt, converted to sparse and set up in a new
     OSQP workspace on every tick."""
+
+    mink_solver = "osqp"
+
+    def solver_settings(self) -> dict[str, Any]:
+        return naive_settings(self.params)
 
     def __call__(self, state: State, reference: Reference) -> np.ndarray:
         stack = self.stack
@@ -61,14 +79,24 @@ class NaiveMinkWeightedQp(WeightedQpController):
                     stack.configuration,
                     self.tasks,
                     self.dt,
-                    solver="osqp",
+                    solver=self.mink_solver,
                     damping=self.params.damping,
                     limits=limits,
-                    **naive_settings(self.params),
+                    **self.solver_settings(),
                 )
         except mink.NoSolutionFound as exc:
             self._report(state, "solver_failure", f"naive mink path: {exc}; zero velocity")
             return np.zeros(len(state.q))
+
+
+class MinkDaqpWeightedQp(NaiveMinkWeightedQp):
+    """The weighted QP through ``mink.solve_ik(..., solver="daqp")`` (qpsolvers' DAQP at its
+    default settings, set up anew every tick)."""
+
+    mink_solver = "daqp"
+
+    def solver_settings(self) -> dict[str, Any]:
+        return {}
 
 
 @dataclass
@@ -138,8 +166,8 @@ def extra_cylinder_positions(count: int) -> list[list[float]]:
 
 
 def scaling_run(experiment: Experiment, params: WeightedQpParams, ticks: int) -> dict[str, float]:
-    """Median weighted-QP tick with 2, 8 and 32 obstacles, one soft distance task each,
-    the three loops interleaved tick by tick."""
+    """Median weighted-QP tick with 2, 8, 32 and 128 obstacles, one soft distance task each,
+    the loops interleaved tick by tick."""
     runs: list[tuple[str, Controller[Any], np.ndarray, list[float]]] = []
     for count in SCALING_COUNTS:
         scene = Scene.with_extra_cylinders(experiment.scene_path, extra_cylinder_positions(count - 2))
@@ -164,8 +192,32 @@ def scaling_run(experiment: Experiment, params: WeightedQpParams, ticks: int) ->
     return {label: float(np.median(samples)) for label, _, _, samples in runs}
 
 
-def run_benchmark(config: str | Path = "experiments/compare.yaml", ticks: int | None = None) -> dict[str, Any]:
-    """Every figure of the benchmark, as a JSON-ready mapping."""
+def exact_variant(experiment: Experiment, name: str) -> Controller[Any]:
+    """Controller ``name`` with the exact backend instead of its own solver."""
+    params = copy.deepcopy(experiment.controllers[name].params)
+    params.solver, params.solver_settings = EXACT_SOLVER, {}
+    return experiment.controllers[name].cls(experiment.dt, params)
+
+
+def long_horizon_peak_rss_mb() -> float:
+    """Peak resident memory (MB) of ``qp-redundancy run long_horizon`` in a child process."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as out:
+        command = "import sys; from qp_redundancy.cli import main; sys.exit(main(sys.argv[1:]))"
+        subprocess.run(
+            [sys.executable, "-c", command, "run", "long_horizon", "--quiet", "--out", out],
+            check=True,
+            stdout=subprocess.DEVNULL,
+        )
+    return resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0  # kB on Linux
+
+
+def run_benchmark(
+    config: str | Path = "experiments/compare.yaml", ticks: int | None = None, memory: bool = True
+) -> dict[str, Any]:
+    """Every figure of the benchmark, as a JSON-ready mapping (``memory``: also run the long
+    horizon for its peak memory, a few minutes)."""
     experiment = load_experiment(config)
     driver = _driver_name(experiment)
     total_ticks = int(round(build_trajectory(experiment).duration / experiment.dt)) + 1
@@ -173,9 +225,14 @@ def run_benchmark(config: str | Path = "experiments/compare.yaml", ticks: int | 
     controllers: dict[str, tuple[Controller, Scene]] = {}
     for name, spec in experiment.controllers.items():
         controllers[name] = (spec.build(experiment.dt), build_scene(experiment))
+    qp_names = [n for n, s in experiment.controllers.items() if isinstance(s.params, QpParams)]
+    for name in qp_names:
+        controllers[f"{name}_{EXACT_SOLVER}"] = (exact_variant(experiment, name), build_scene(experiment))
     driver_params = experiment.controllers[driver].params
     controllers["naive_mink_osqp"] = (NaiveMinkWeightedQp(experiment.dt, driver_params), build_scene(experiment))
+    controllers["mink_daqp"] = (MinkDaqpWeightedQp(experiment.dt, driver_params), build_scene(experiment))
     timings, deviation = interleaved_run(controllers, driver, experiment, ticks)
+    solvers = {name: getattr(c.params, "solver", "") for name, (c, _) in controllers.items()}
 
     pinv = next(n for n, s in experiment.controllers.items() if s.type == "pseudoinverse")
     hierarchical = next(
@@ -183,6 +240,9 @@ def run_benchmark(config: str | Path = "experiments/compare.yaml", ticks: int | 
         None,
     )
     scaling = scaling_run(experiment, driver_params, min(ticks, 600))
+    exact = exactness(
+        experiment, {"osqp": "osqp", "exact": EXACT_SOLVER}, ticks, [driver, *([hierarchical] if hierarchical else [])]
+    )
     start = time.perf_counter()
     run_experiment(experiment)
     wall = time.perf_counter() - start
@@ -191,39 +251,56 @@ def run_benchmark(config: str | Path = "experiments/compare.yaml", ticks: int | 
         "ticks": ticks,
         "driver": driver,
         "controllers": {
-            name: {"type": experiment.controllers[name].type, "median_us": t.median_us, "p99_us": t.p99_us}
-            for name, t in timings.items()
-            if name in experiment.controllers
+            name: {
+                "type": controller.type_name,
+                "solver": solvers[name] or "none",
+                "median_us": timings[name].median_us,
+                "p99_us": timings[name].p99_us,
+            }
+            for name, (controller, _) in controllers.items()
+            if name not in ("naive_mink_osqp", "mink_daqp")
         },
         "naive_mink_osqp": {
             "median_us": timings["naive_mink_osqp"].median_us,
             "p99_us": timings["naive_mink_osqp"].p99_us,
         },
         "pseudoinverse": {"name": pinv, "median_us": timings[pinv].median_us, "p99_us": timings[pinv].p99_us},
+        "mink_daqp": {"median_us": timings["mink_daqp"].median_us, "p99_us": timings["mink_daqp"].p99_us},
         "naive_max_deviation_rad_s": deviation,
         "scaling_us": scaling,
         "compare_wall_s": wall,
         "compare_ticks": total_ticks,
+        "exactness_rad_s": exact,
+        "long_horizon_peak_rss_mb": long_horizon_peak_rss_mb() if memory else None,
     }
     weighted = timings[driver].median_us
     ratios = {
         "weighted_vs_pseudoinverse": weighted / timings[pinv].median_us,
         "naive_vs_weighted": timings["naive_mink_osqp"].median_us / weighted,
         "scaling_32_vs_2": scaling["32"] / scaling["2"],
+        "weighted_exact_vs_pseudoinverse": timings[f"{driver}_{EXACT_SOLVER}"].median_us / timings[pinv].median_us,
+        "mink_daqp_vs_weighted": timings["mink_daqp"].median_us / weighted,
+        "scaling_128_vs_2": scaling["128"] / scaling["2"],
     }
     if hierarchical:
         result["hierarchical"] = hierarchical
         ratios["hierarchical_vs_weighted"] = timings[hierarchical].median_us / weighted
+        ratios["hierarchical_vs_pseudoinverse"] = timings[hierarchical].median_us / timings[pinv].median_us
     result["ratios"] = ratios
+    figures = dict(ratios)
+    figures["exactness_osqp_rad_s"] = max(exact["osqp"].values())
+    figures["exactness_exact_rad_s"] = max(exact["exact"].values())
+    if result["long_horizon_peak_rss_mb"] is not None:
+        figures["long_horizon_peak_rss_mb"] = result["long_horizon_peak_rss_mb"]
     result["targets"] = {
         key: {
             "text": text,
             "limit": limit,
-            "ratio": ratios[key],
-            "met": ratios[key] <= limit if sense == "<=" else ratios[key] >= limit,
+            "ratio": figures[key],
+            "met": figures[key] <= limit if sense == "<=" else figures[key] >= limit,
         }
         for key, (text, limit, sense) in TARGETS.items()
-        if key in ratios
+        if key in figures
     }
     return result
 
@@ -233,12 +310,17 @@ def format_benchmark(result: dict[str, Any]) -> str:
         f"tick times over {result['ticks']} ticks of the comparison scenario, loop driven by "
         f"{result['driver']}, every controller timed on the same ticks:",
         "",
-        f"{'controller':<20} {'type':<18} {'median_us':>10} {'p99_us':>10}",
+        f"{'controller':<30} {'type':<16} {'solver':<11} {'median_us':>10} {'p99_us':>10}",
     ]
     for name, row in result["controllers"].items():
-        lines.append(f"{name:<20} {row['type']:<18} {row['median_us']:>10.1f} {row['p99_us']:>10.1f}")
-    naive = result["naive_mink_osqp"]
-    lines.append(f"{'naive_mink_osqp':<20} {'(reference)':<18} {naive['median_us']:>10.1f} {naive['p99_us']:>10.1f}")
+        lines.append(
+            f"{name:<30} {row['type']:<16} {row['solver']:<11} {row['median_us']:>10.1f} {row['p99_us']:>10.1f}"
+        )
+    for name, solver in (("naive_mink_osqp", "osqp"), ("mink_daqp", "daqp")):
+        row = result[name]
+        lines.append(f"{name:<30} {'mink.solve_ik':<16} {solver:<11} {row['median_us']:>10.1f} {row['p99_us']:>10.1f}")
+    exact = result["exactness_rad_s"]
+    memory = result["long_horizon_peak_rss_mb"]
     lines += [
         "",
         f"persistent vs naive joint velocities: max |difference| {result['naive_max_deviation_rad_s']:.2e} rad/s",
@@ -246,10 +328,13 @@ def format_benchmark(result: dict[str, Any]) -> str:
         + ", ".join(f"{k} obstacles {v:.1f} us" for k, v in result["scaling_us"].items()),
         f"comparison experiment wall time ({result['compare_ticks']} ticks per controller, metrics included): "
         f"{result['compare_wall_s']:.2f} s",
+        "max |qdot - qdot_exact| over every tick (weighted and hierarchical QP; binding: velocity_limit 0.3 rad/s): "
+        + ", ".join(f"{k} nominal {v['nominal']:.1e}, binding {v['binding']:.1e} rad/s" for k, v in exact.items()),
+        "long_horizon.yaml peak resident memory: " + ("not measured" if memory is None else f"{memory:.0f} MB"),
         "",
         "targets (ratios of medians from this run):",
     ]
     for target in result["targets"].values():
         verdict = "met" if target["met"] else "NOT MET"
-        lines.append(f"  {target['text']}: {target['ratio']:.2f} (limit {target['limit']}) {verdict}")
+        lines.append(f"  {target['text']}: {target['ratio']:.3g} (limit {target['limit']:g}) {verdict}")
     return "\n".join(lines)

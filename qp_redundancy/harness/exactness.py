@@ -60,9 +60,11 @@ def max_deviation(
     return worst
 
 
-def exactness(experiment: Experiment, solvers: dict[str, str], ticks: int) -> dict[str, dict[str, float]]:
+def exactness(
+    experiment: Experiment, solvers: dict[str, str], ticks: int, names: list[str] | None = None
+) -> dict[str, dict[str, float]]:
     """{label: {"nominal", "binding"}}: the largest deviation from the exact solution over the
-    experiment's QP controllers (as configured, and with the speed limit at
+    experiment's QP controllers ``names`` (default: all; as configured, and with the speed limit at
     :data:`BINDING_VELOCITY_LIMIT_RAD_S`), ``solvers`` mapping a label to a solver name.
 
     Raises:
@@ -70,7 +72,8 @@ def exactness(experiment: Experiment, solvers: dict[str, str], ticks: int) -> di
     """
     if not quadprog_.installed():
         raise ValueError("exactness figures need the quadprog package (pip install qp-redundancy[test])")
-    names = [n for n, s in experiment.controllers.items() if isinstance(s.params, QpParams)]
+    if names is None:
+        names = [n for n, s in experiment.controllers.items() if isinstance(s.params, QpParams)]
     result = {label: {"nominal": 0.0, "binding": 0.0} for label in solvers}
     for case, limit in (("nominal", None), ("binding", BINDING_VELOCITY_LIMIT_RAD_S)):
         for name in names:

@@ -1,6 +1,6 @@
 """Results on disk: files written atomically, tables, plots, the report."""
 
-from .files import atomic_path, read_timeseries, timeseries_csv, write_atomic, write_folder
+from .files import atomic_path, read_timeseries, timeseries_csv, write_atomic, write_folder, write_timeseries
 from .report import render_report, write_report
 from .run_folder import write_results
 
@@ -9,6 +9,7 @@ __all__ = [
     "read_timeseries",
     "render_report",
     "timeseries_csv",
+    "write_timeseries",
     "write_atomic",
     "write_folder",
     "write_report",

@@ -67,8 +67,8 @@ def write_folder(out_dir: Path, fill: Callable[[Path], None]) -> None:
         raise
 
 
-def timeseries_csv(log: RunLog) -> str:
-    """The per-tick records of a run as CSV text, one column per quantity (SI units)."""
+def timeseries_header(log: RunLog) -> list[str]:
+    """The column names of a run's time series (SI units)."""
     scene = log.scene
     arm = [scene.geom_name(g) for g in scene.arm_geom_ids]
     header = ["t"] + [f"q{i + 1}" for i in range(scene.nv)] + [f"qdot{i + 1}" for i in range(scene.nv)]
@@ -76,8 +76,13 @@ def timeseries_csv(log: RunLog) -> str:
     header += [f"dist_{g}_{o}" for o in scene.obstacle_ids for g in arm]
     header += [f"margin{i + 1}" for i in range(scene.nv)] + ["compute_us"]
     header += [f"pos_{o}_{a}" for o in scene.obstacle_ids for a in "xyz"]
+    return header
+
+
+def timeseries_table(log: RunLog) -> np.ndarray:
+    """The run's records as one (ticks x columns) array, in :func:`timeseries_header`'s order."""
     distances = log.distances.transpose(0, 2, 1).reshape(log.ticks, -1)  # obstacle-major
-    table = np.column_stack(
+    return np.column_stack(
         [
             log.time,
             log.q,
@@ -90,10 +95,27 @@ def timeseries_csv(log: RunLog) -> str:
             log.obstacle_positions.reshape(log.ticks, -1),
         ]
     )
+
+
+def write_timeseries(path: Path, log: RunLog) -> None:
+    """Write the per-tick records of a run as CSV, one column per quantity (SI units).
+
+    Every number is written with 9 significant digits (``%.9g``) and every line ends in CRLF,
+    as Python's csv module writes them; numpy formats the rows straight into the file, so no
+    text of the whole table is ever held in memory.
+    """
+    with atomic_path(Path(path)) as temporary, temporary.open("w", newline="") as stream:
+        stream.write(",".join(timeseries_header(log)) + "\r\n")
+        np.savetxt(stream, timeseries_table(log), fmt="%.9g", delimiter=",", newline="\r\n")
+
+
+def timeseries_csv(log: RunLog) -> str:
+    """The text :func:`write_timeseries` writes, built with Python's csv module (kept as the
+    definition the numpy writer is checked against)."""
     buffer = io.StringIO()
     writer = csv.writer(buffer)
-    writer.writerow(header)
-    writer.writerows([[f"{v:.9g}" for v in row] for row in table])
+    writer.writerow(timeseries_header(log))
+    writer.writerows([[f"{v:.9g}" for v in row] for row in timeseries_table(log)])
     return buffer.getvalue()
 
 

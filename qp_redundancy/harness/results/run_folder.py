@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from ...control.simulate import RunLog
-from .files import timeseries_csv, write_folder
+from .files import write_folder, write_timeseries
 from .plots import plot_periods, plot_runs
 from .report import render_report
 from .tables import per_period_csv, summary_markdown
@@ -31,7 +31,7 @@ def write_results(
             document["partial"] = True
         (staging / "metrics.json").write_text(json.dumps(document, indent=2))
         for name, log in logs.items():
-            (staging / f"timeseries_{name}.csv").write_text(timeseries_csv(log))
+            write_timeseries(staging / f"timeseries_{name}.csv", log)
         plot_runs(logs, staging)
         plot_periods(results, staging)
         (staging / "per_period.csv").write_text(per_period_csv(results))
