@@ -13,6 +13,8 @@ from .scene import Scene
 
 # mj_geomDistance returns its cut-off when two geoms are farther apart than it.
 _FAR_TOLERANCE = 1e-12
+ALL_OBSTACLES = "*"
+"""The obstacle name that stands for every obstacle of the scene at once."""
 
 
 @dataclass(frozen=True)
@@ -28,7 +30,7 @@ class ObstacleDistances:
 
     @property
     def minimum(self) -> float:
-        return float(self.distances.min())
+        return float(self.distances.min(initial=np.inf))
 
 
 def geom_distance(
@@ -208,10 +210,18 @@ class Kinematics:
         return self._cache[key]  # type: ignore[return-value]
 
     def obstacle_distances(self, obstacle: str) -> ObstacleDistances:
-        """Distances from every arm geom to ``obstacle`` and their gradients (see above)."""
+        """Distances from every arm geom to ``obstacle`` and their gradients (see above).
+
+        For ``obstacle`` ``"*"`` (:data:`ALL_OBSTACLES`) one row per arm-obstacle pair within
+        the cut-off, over every obstacle of the scene, and no row for the pairs beyond it (so
+        their number changes from tick to tick)."""
         key = ("obstacle", obstacle)
         if key not in self._cache:
             distances, gradients, drift = self._all_obstacle_distances()
-            column = self._obstacle_column[obstacle]
-            self._cache[key] = ObstacleDistances(distances[:, column], gradients[:, column], drift[:, column])
+            if obstacle == ALL_OBSTACLES:
+                near = np.isfinite(distances)
+                self._cache[key] = ObstacleDistances(distances[near], gradients[near], drift[near])
+            else:
+                column = self._obstacle_column[obstacle]
+                self._cache[key] = ObstacleDistances(distances[:, column], gradients[:, column], drift[:, column])
         return self._cache[key]  # type: ignore[return-value]

@@ -24,7 +24,7 @@ import mink
 import numpy as np
 
 from ..control.controllers import Controller, WeightedQpController, WeightedQpParams
-from ..control.controllers.qp_stack import QpParams
+from ..control.controllers.qp_stack import QpParams, obstacle_task_names
 from ..control.qp.osqp_ import DEFAULT_SETTINGS
 from ..control.scene import Scene
 from ..control.state import Reference, State
@@ -166,18 +166,21 @@ def extra_cylinder_positions(count: int) -> list[list[float]]:
 
 
 def scaling_run(experiment: Experiment, params: WeightedQpParams, ticks: int) -> dict[str, float]:
-    """Median weighted-QP tick with 2, 8, 32 and 128 obstacles, one soft distance task each,
-    the loops interleaved tick by tick."""
+    """Median weighted-QP tick with 2, 8, 32 and 128 obstacles, one soft distance task
+    (``obstacle: '*'``) covering them all in place of the per-obstacle ones, the loops
+    interleaved tick by tick."""
     runs: list[tuple[str, Controller[Any], np.ndarray, list[float]]] = []
+    template = params.tasks.get("avoid_red", ObstacleDistanceSpec(obstacle="obstacle_red"))
+    scaled = copy.deepcopy(params)
+    for name in [n for n, spec in scaled.tasks.items() if isinstance(spec, ObstacleDistanceSpec)]:
+        del scaled.tasks[name]
+    scaled.tasks["avoid_all"] = ObstacleDistanceSpec(**{**vars(template), "obstacle": "*"})
     for count in SCALING_COUNTS:
         scene = Scene.with_extra_cylinders(experiment.scene_path, extra_cylinder_positions(count - 2))
         scene.apply_obstacles({n: {"pos": o.pos, "radius": o.radius} for n, o in experiment.obstacles.items()})
-        scaled = copy.deepcopy(params)
-        template = scaled.tasks.get("avoid_red", ObstacleDistanceSpec(obstacle="obstacle_red"))
-        for name in scene.obstacle_ids:
-            if name.startswith("extra_"):
-                scaled.tasks[f"avoid_{name}"] = ObstacleDistanceSpec(**{**vars(template), "obstacle": name})
-        controller = WeightedQpController(experiment.dt, scaled)
+        own = copy.deepcopy(scaled)
+        own.removed_tasks = {*own.removed_tasks, *obstacle_task_names(scene)}  # no per-obstacle defaults
+        controller = WeightedQpController(experiment.dt, own)
         controller.reset(scene, scene.q0.copy())
         runs.append((str(count), controller, scene.q0.copy(), []))
     trajectory = build_trajectory(experiment)
@@ -324,7 +327,7 @@ def format_benchmark(result: dict[str, Any]) -> str:
     lines += [
         "",
         f"persistent vs naive joint velocities: max |difference| {result['naive_max_deviation_rad_s']:.2e} rad/s",
-        "scaling (weighted QP, one distance task per obstacle), median tick: "
+        "scaling (weighted QP, one distance task covering every obstacle), median tick: "
         + ", ".join(f"{k} obstacles {v:.1f} us" for k, v in result["scaling_us"].items()),
         f"comparison experiment wall time ({result['compare_ticks']} ticks per controller, metrics included): "
         f"{result['compare_wall_s']:.2f} s",

@@ -14,7 +14,7 @@ import numpy as np
 from mink.tasks.task import BaseTask
 
 from ...errors import ConfigError
-from ..kinematics import Kinematics
+from ..kinematics import ALL_OBSTACLES, Kinematics
 from ..limits import CollisionLimitSpec, JointBoxLimit, ObstacleDistanceLimit
 from ..params import Ge, Gt, Le, join, parse_dataclass
 from ..qp import check_backend, make_backend
@@ -235,10 +235,8 @@ class QpStack:
         hard: list[mink.Limit] = []
         if params.collision_limit is not None:
             c = params.collision_limit
-            hard += [
-                ObstacleDistanceLimit(kinematics, name, c.min_distance, c.detection_distance, c.gain)
-                for name in scene.obstacle_ids
-            ]
+            # One limit object for every obstacle: rows only for the pairs within reach.
+            hard.append(ObstacleDistanceLimit(kinematics, ALL_OBSTACLES, c.min_distance, c.detection_distance, c.gain))
         trackers: list[TracksReference] = [o for o in objectives.values() if isinstance(o, TracksReference)]
         return cls(kinematics, objectives, box, hard, trackers)
 

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Annotated
 import mink
 import numpy as np
 
+from ..kinematics import ALL_OBSTACLES
 from ..params import Ge, Gt, Le
 
 if TYPE_CHECKING:
@@ -15,7 +16,8 @@ if TYPE_CHECKING:
 
 
 class ObstacleDistanceLimit(mink.Limit):
-    """Hard lower bound on the distance between every arm geom and one obstacle.
+    """Hard lower bound on the distance between every arm geom and one obstacle (with
+    ``obstacle`` ``"*"``: every obstacle, one row per pair within ``detection_distance``).
 
     For every arm geom i within ``detection_distance`` of the obstacle:
 
@@ -52,6 +54,10 @@ class ObstacleDistanceLimit(mink.Limit):
         margin = measured.distances[near] - self.min_distance
         h[near] = self.gain * np.maximum(margin, 0.0) + measured.drift[near] * dt
         G = -measured.gradients * near[:, None]
+        if self.obstacle == ALL_OBSTACLES:  # rows only for the pairs within reach
+            if not near.any():
+                return mink.Constraint()
+            G, h = G[near], h[near]
         return mink.Constraint(G=G, h=h)
 
 

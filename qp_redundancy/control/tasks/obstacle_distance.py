@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Annotated
 import mink
 import numpy as np
 
+from ..kinematics import ALL_OBSTACLES
 from ..limits.obstacle_distance import ObstacleDistanceLimit
 from ..params import Ge, Gt, Le, OneOf, Required, join
 from .base import BuildContext, TaskSpec, check_gain, check_obstacle, register_task, unitless_gain
@@ -18,9 +19,12 @@ if TYPE_CHECKING:
 
 
 class ObstacleDistanceTask(mink.Task):
-    """Keep every arm geom at least ``activation_distance`` away from one obstacle (soft).
+    """Keep every arm geom at least ``activation_distance`` away from one obstacle, or from
+    every obstacle of the scene with ``obstacle`` ``"*"`` (soft).
 
-    One row per arm collision geom i, with d_i its signed distance to the obstacle and drift_i
+    One row per arm collision geom i (with ``"*"``: per arm-obstacle pair within the distance
+    cut-off, so one task covers any number of obstacles), with d_i its signed distance to the
+    obstacle and drift_i
     the rate at which the obstacle's own motion changes it:
 
         e_i = d_i - d_act + drift_i dt / alpha,  J_i = d d_i / d q     if d_i < d_act,
@@ -32,7 +36,7 @@ class ObstacleDistanceTask(mink.Task):
 
     Args:
         kinematics: the controller's per-tick cache (distances are computed there once).
-        obstacle: the obstacle's name in the scene.
+        obstacle: the obstacle's name in the scene, or ``"*"`` for all of them.
         cost: weight (1/m).
         gain: recovery gain (1/s).
         activation_distance: d_act (m).
@@ -42,12 +46,14 @@ class ObstacleDistanceTask(mink.Task):
     def __init__(
         self, kinematics: Kinematics, obstacle: str, cost: float, gain: float, activation_distance: float, dt: float
     ):
-        rows = len(kinematics.scene.arm_geom_ids)
+        # With "*" the rows change every tick: one cost entry, broadcast over them.
+        rows = 1 if obstacle == ALL_OBSTACLES else len(kinematics.scene.arm_geom_ids)
         super().__init__(cost=np.full(rows, float(cost)), gain=unitless_gain(gain, dt))
         self.kinematics = kinematics
         self.obstacle = obstacle
         self.activation_distance = float(activation_distance)
-        self._silent = (np.zeros((rows, kinematics.scene.nv)), np.zeros(rows), 0.0)
+        silent_rows = 0 if obstacle == ALL_OBSTACLES else rows
+        self._silent = (np.zeros((silent_rows, kinematics.scene.nv)), np.zeros(silent_rows), 0.0)
         self._step_scale = -self.cost * self.gain  # weighted error = -cost alpha e
         self._drift_scale = dt / self.gain
 
@@ -73,6 +79,8 @@ class ObstacleDistanceTask(mink.Task):
             return self._silent
         weighted_error = np.where(active, self._step_scale * offset, 0.0)
         weighted_jacobian = gradients * (self.cost * active)[:, None]
+        if self.obstacle == ALL_OBSTACLES:  # rows only for the pairs within reach
+            weighted_jacobian, weighted_error = weighted_jacobian[active], weighted_error[active]
         mu = self.lm_damping * float(weighted_error @ weighted_error) if self.lm_damping else 0.0
         return weighted_jacobian, weighted_error, mu
 
@@ -80,9 +88,10 @@ class ObstacleDistanceTask(mink.Task):
 @register_task
 @dataclass
 class ObstacleDistanceSpec(TaskSpec):
-    """Distance to one obstacle: ``soft`` (a cost pushing every arm geom back above
-    ``activation_distance``, m) or ``inequality`` (d >= ``min_distance``, m, for geoms within
-    ``detection_distance``, m, closing at most a fraction ``limit_gain`` of the margin per tick)."""
+    """Distance to one obstacle (``obstacle: '*'``: to every obstacle, one task): ``soft`` (a
+    cost pushing every arm geom back above ``activation_distance``, m) or ``inequality``
+    (d >= ``min_distance``, m, for geoms within ``detection_distance``, m, closing at most a
+    fraction ``limit_gain`` of the margin per tick)."""
 
     type_name = "obstacle_distance"
     obstacle: Annotated[str, Required] = ""
@@ -104,7 +113,8 @@ class ObstacleDistanceSpec(TaskSpec):
         )
 
     def check(self, scene: Scene, dt: float, source: str, key: str) -> None:
-        check_obstacle(scene, self.obstacle, source, join(key, "obstacle"))
+        if self.obstacle != ALL_OBSTACLES:
+            check_obstacle(scene, self.obstacle, source, join(key, "obstacle"))
         check_gain(self.gain, dt, source, key)
 
     def distance_reach(self) -> float:
