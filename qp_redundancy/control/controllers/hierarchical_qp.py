@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
+from scipy.linalg import lapack
 
 from ...errors import ConfigError
 from ..params import Gt, join
@@ -23,18 +24,33 @@ if TYPE_CHECKING:
 NULL_SPACE_TOLERANCE = 1e-6
 
 
-def unit_row_gram(rows: np.ndarray) -> np.ndarray:
-    """R^T R of ``rows`` with every non-zero row scaled to unit length (zero rows dropped)."""
+def unit_rows(rows: np.ndarray) -> np.ndarray:
+    """``rows`` with every non-zero row scaled to unit length and the zero rows dropped."""
     squared = np.einsum("ij,ij->i", rows, rows)
-    inverse = np.divide(1.0, squared, out=np.zeros_like(squared), where=squared > 0)
-    return (rows.T * inverse) @ rows
+    keep = squared > 0
+    return rows[keep] / np.sqrt(squared[keep])[:, None]
 
 
-def null_space(gram: np.ndarray) -> np.ndarray:
-    """An orthonormal basis N (nv x r) of the null space of R, given gram = R^T R: the
-    eigenvectors whose eigenvalues (R's squared singular values) are below the tolerance^2."""
-    eigenvalues, vectors = np.linalg.eigh(gram)  # ascending
-    return vectors[:, eigenvalues < NULL_SPACE_TOLERANCE**2]
+def null_space(rows: np.ndarray) -> np.ndarray:
+    """An orthonormal basis N (nv x r) of the null space of the unit ``rows`` (m x nv).
+
+    A QR factorisation with column pivoting of R^T, R^T Pi = Q T (LAPACK's dgeqp3 and dorgqr,
+    a fraction of an eigendecomposition's cost): the columns of Q past the numerical rank span
+    the null space, the rank being the number of |T_ii| at or above the tolerance (pivoted QR
+    reveals the small singular values of R to within a modest factor).
+    """
+    nv = rows.shape[1]
+    if len(rows) == 0:
+        return np.eye(nv)
+    factored, _, tau, _, _ = lapack.dgeqp3(np.asfortranarray(rows.T))
+    rank = int(np.count_nonzero(np.abs(np.diag(factored)) >= NULL_SPACE_TOLERANCE))
+    square = np.zeros((nv, nv), order="F")  # Q in full: the reflectors past min(m, nv) are the identity
+    columns = min(len(rows), nv)
+    square[:, :columns] = factored[:, :columns]
+    full_tau = np.zeros(nv)
+    full_tau[: len(tau)] = tau
+    q, _, _ = lapack.dorgqr(square, full_tau)
+    return np.asarray(q[:, rank:])
 
 
 def default_levels(tasks: Mapping[str, object]) -> list[list[str]]:
@@ -81,7 +97,7 @@ def check_levels(params: HierarchicalQpParams, source: str, key: str, bound: boo
 class HierarchicalQpController(QpController[HierarchicalQpParams]):
     """Level k (in the order of ``levels``) moves only in the null space of every soft task
     above: dq = dq*_{k-1} + N_{k-1} z, N_{k-1} an orthonormal basis of the null space of the
-    stacked (row-normalised) Jacobians W_i of the soft tasks of levels 1..k-1, and solves
+    stacked (row-normalised) Jacobians W_i (from a pivoted QR factorisation of those rows) of the soft tasks of levels 1..k-1, and solves
 
         min_z,s  ||W_k (dq*_{k-1} + N z) - w_k||^2 + lambda ||z||^2 + c_s ||s||^2
         s.t.     lb <= dq*_{k-1} + N z <= ub                     (joint position and speed)
@@ -136,7 +152,7 @@ class HierarchicalQpController(QpController[HierarchicalQpParams]):
         G_hard, h_hard = stack_inequalities(stack.hard_limits, configuration, dt)
         kept_G = [] if G_hard is None else [G_hard]
         kept_h = [] if h_hard is None else [h_hard]
-        gram = np.zeros((nv, nv))  # of the unit task rows of the levels so far
+        above = np.zeros((0, nv))  # the unit task rows of the levels so far
         dq = np.zeros(nv)
         N = self._eye  # basis of the free directions, padded with zero columns to nv
         free = nv
@@ -190,8 +206,8 @@ class HierarchicalQpController(QpController[HierarchicalQpParams]):
                 kept_G.append(G_k)
                 kept_h.append(h_k + np.maximum(0.0, G_k @ dq - h_k))
             if tasks and index + 1 < len(self.levels):
-                gram += unit_row_gram(W)
-                basis = null_space(gram)
+                above = np.vstack([above, unit_rows(W)])
+                basis = null_space(above)
                 free = basis.shape[1]
                 # z keeps nv entries so that each level's QP keeps one shape; the entries past
                 # the null space's dimension multiply zero columns and damping holds them at 0.
