@@ -97,7 +97,8 @@ def check_levels(params: HierarchicalQpParams, source: str, key: str, bound: boo
 class HierarchicalQpController(QpController[HierarchicalQpParams]):
     """Level k (in the order of ``levels``) moves only in the null space of every soft task
     above: dq = dq*_{k-1} + N_{k-1} z, N_{k-1} an orthonormal basis of the null space of the
-    stacked (row-normalised) Jacobians W_i (from a pivoted QR factorisation of those rows) of the soft tasks of levels 1..k-1, and solves
+    stacked (row-normalised) Jacobians W_i of the soft tasks of levels 1..k-1 (from a pivoted
+    QR factorisation of those rows), and solves
 
         min_z,s  ||W_k (dq*_{k-1} + N z) - w_k||^2 + lambda ||z||^2 + c_s ||s||^2
         s.t.     lb <= dq*_{k-1} + N z <= ub                     (joint position and speed)
