@@ -20,3 +20,20 @@ def test_numpy_writer_is_byte_identical_to_the_csv_module(scene, tmp_path) -> No
     assert path.read_bytes() == timeseries_csv(log).encode()
     columns = read_timeseries(path)
     np.testing.assert_allclose(columns["q1"], log.q[:, 0], rtol=1e-8)
+
+
+def test_plot_envelope_keeps_every_bin_extreme_and_short_runs_whole() -> None:
+    from qp_redundancy.harness.results.plots import envelope
+
+    t = np.arange(20101) * 0.01
+    y = np.sin(t) + np.random.default_rng(0).normal(scale=0.1, size=len(t))
+    t_drawn, y_drawn = envelope(t, y, bins=100)
+    assert len(t_drawn) == 200 and np.all(np.diff(t_drawn) >= 0)
+    assert y_drawn.max() == y.max() and y_drawn.min() == y.min()
+    per = -(-len(t) // 100)
+    for k in range(100):  # each bin's extremes are drawn
+        chunk = y[k * per : (k + 1) * per]
+        assert chunk.max() in y_drawn and chunk.min() in y_drawn
+    short_t, short_y = envelope(t[:150], y[:150], bins=100)
+    assert short_t is t[:150].base or np.array_equal(short_t, t[:150])
+    assert np.array_equal(short_y, y[:150])

@@ -5,8 +5,30 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ...control.simulate import RunLog
 from .files import atomic_path
+
+
+# Long runs are drawn through at most this many bins per line (more than a figure has pixel
+# columns): each bin keeps its minimum and maximum, so the drawn envelope is the same while
+# matplotlib holds a fraction of the points (the long horizon's 20101 ticks cost it 85 MB).
+PLOT_BINS = 2000
+
+
+def envelope(t: np.ndarray, y: np.ndarray, bins: int = PLOT_BINS) -> tuple[np.ndarray, np.ndarray]:
+    """(t, y) reduced to the minimum and the maximum of each of ``bins`` runs of consecutive
+    samples, in time order; unchanged when there are no more than 2 ``bins`` samples."""
+    count = len(t)
+    if count <= 2 * bins:
+        return t, y
+    per = -(-count // bins)
+    padded = np.concatenate([y, np.full(bins * per - count, y[-1])]).reshape(bins, per)
+    base = np.arange(bins)[:, None] * per
+    picks = np.sort(np.hstack([padded.argmin(axis=1)[:, None], padded.argmax(axis=1)[:, None]]) + base, axis=1)
+    index = np.minimum(picks.ravel(), count - 1)
+    return t[index], y[index]
 
 
 def plot_runs(logs: dict[str, RunLog], out_dir: Path) -> list[Path]:
@@ -20,7 +42,7 @@ def plot_runs(logs: dict[str, RunLog], out_dir: Path) -> list[Path]:
     fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
     for name, log in logs.items():
         for axis, ax in enumerate(axes):
-            ax.plot(log.time, log.error[:, axis] * 1e3, label=name, lw=0.9)
+            ax.plot(*envelope(log.time, log.error[:, axis] * 1e3), label=name, lw=0.9)
     for ax, label in zip(axes, "xyz"):
         ax.set_ylabel(f"e_{label} (mm)")
         ax.grid(alpha=0.3)
@@ -35,7 +57,7 @@ def plot_runs(logs: dict[str, RunLog], out_dir: Path) -> list[Path]:
         fig, axes = plt.subplots(len(obstacles), 1, figsize=(10, 2.5 * len(obstacles) + 1), sharex=True, squeeze=False)
         for name, log in logs.items():
             for j, ax in enumerate(axes[:, 0]):
-                ax.plot(log.time, log.distances[:, :, j].min(axis=1) * 1e2, label=name, lw=0.9)
+                ax.plot(*envelope(log.time, log.distances[:, :, j].min(axis=1) * 1e2), label=name, lw=0.9)
         for j, ax in enumerate(axes[:, 0]):
             ax.axhline(0.0, color="k", lw=0.8)
             ax.set_ylabel(f"{obstacles[j]} (cm)")
@@ -51,7 +73,7 @@ def plot_runs(logs: dict[str, RunLog], out_dir: Path) -> list[Path]:
     lower, upper = first.scene.joint_lower, first.scene.joint_upper
     for i, ax in enumerate(axes.flat[:nv]):
         for name, log in logs.items():
-            ax.plot(log.time, log.q[:, i], label=name, lw=0.9)
+            ax.plot(*envelope(log.time, log.q[:, i]), label=name, lw=0.9)
         ax.axhline(lower[i], color="k", ls="--", lw=0.8)
         ax.axhline(upper[i], color="k", ls="--", lw=0.8)
         ax.set_ylabel(f"q{i + 1} (rad)")
