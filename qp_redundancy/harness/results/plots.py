@@ -10,7 +10,6 @@ import numpy as np
 from ...control.simulate import RunLog
 from .files import atomic_path
 
-
 # Long runs are drawn through at most this many bins per line (more than a figure has pixel
 # columns): each bin keeps its minimum and maximum, so the drawn envelope is the same while
 # matplotlib holds a fraction of the points (the long horizon's 20101 ticks cost it 85 MB).
