@@ -16,8 +16,9 @@ active define an equality-constrained problem whose KKT system is solved directl
     [P  C_a'] [x  ]   [-q  ]
     [C_a  0 ] [lam] = [ b_a],
 
-and the result is accepted when it is feasible, its multipliers have the right signs and it
-meets the KKT equations, all to 1e-12 relative: it is then the exact minimiser. Otherwise
+and the result is accepted when it meets the KKT equations (1e-12 relative), every
+constraint (1e-12 absolute, in rad per tick for the joint box) and its multipliers have the
+right signs: it is then the exact minimiser. Otherwise
 (a degenerate vertex, a wrong active-set guess) the tick is solved by the exact active-set
 backend (:mod:`.daqp_`). OSQP's own polishing does the same refinement but prints a line on
 every solve whose active set is empty and has no such fallback.
@@ -171,7 +172,7 @@ class OsqpBackend(QpBackend):
         info = self._workspace.info
         if info.status_val == _SOLVED:
             solution = self._workspace.solution
-            refined = self._refine(P, q, solution.x, solution.y)
+            refined = self._refine(P, q, solution.y)
             if refined is not None:
                 return checked(refined, "solved", True)
         # No exact answer from OSQP: the exact active-set backend decides this tick.
@@ -180,43 +181,39 @@ class OsqpBackend(QpBackend):
             self._fallback = DaqpBackend()
         return self._fallback.solve(P, q, G, h, A, b, lb, ub, B)
 
-    def _refine(self, P: np.ndarray, q: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
+    def _refine(self, P: np.ndarray, q: np.ndarray, y: np.ndarray) -> np.ndarray | None:
         """The exact minimiser on the active set OSQP's multipliers y name, or None when it
         fails a check (see the module)."""
-        C, l, u = self._C, self._l, self._u
-        upper = (y > ACTIVE_MULTIPLIER) | self._equality
-        lower = (y < -ACTIVE_MULTIPLIER) & ~upper
-        active = upper | lower
-        n, k = len(q), int(np.count_nonzero(active))
-        if k == 0:
-            candidate = np.linalg.solve(P, -q)
-            multipliers = np.zeros(0)
-        else:
-            rows = C[active]
-            K = np.zeros((n + k, n + k))
-            K[:n, :n] = P
-            K[:n, n:] = rows.T
-            K[n:, :n] = rows
-            rhs = np.concatenate([-q, np.where(upper[active], u[active], l[active])])
-            try:
-                solution = np.linalg.solve(K, rhs)
-            except np.linalg.LinAlgError:  # dependent active rows: a degenerate vertex
-                return None
-            candidate, multipliers = solution[:n], solution[n:]
-        scale = 1.0 + float(np.abs(x).max(initial=0.0))
+        C, l, u, n = self._C, self._l, self._u, len(q)
+        upper = y > ACTIVE_MULTIPLIER
+        lower = y < -ACTIVE_MULTIPLIER
+        active = np.flatnonzero(upper | lower | self._equality)
+        k = len(active)
+        K, rhs = self._kkt[: n + k, : n + k], self._kkt_rhs[: n + k]
+        rows = C[active]
+        K[:n, :n] = P
+        K[:n, n:] = rows.T
+        K[n:, :n] = rows
+        K[n:, n:] = 0.0
+        rhs[:n] = -q
+        rhs[n:] = np.where(upper[active], u[active], l[active])
+        try:
+            solution = np.linalg.solve(K, rhs)
+        except np.linalg.LinAlgError:  # dependent active rows: a degenerate vertex
+            return None
+        # A near-singular system solves inexactly: its residual tells.
+        if np.abs(K @ solution - rhs).max() > REFINE_TOLERANCE * (1.0 + np.abs(rhs).max()):
+            return None
+        candidate = solution[:n]
         value = C @ candidate
-        if (value > u + REFINE_TOLERANCE * (1.0 + np.abs(u))).any() or (
-            value < l - REFINE_TOLERANCE * (1.0 + np.abs(l))
-        ).any():
+        if (value - u).max(initial=0.0) > REFINE_TOLERANCE or (l - value).max(initial=0.0) > REFINE_TOLERANCE:
             return None
-        sides = upper[active] & ~self._equality[active]
-        signs = np.where(sides, multipliers, -multipliers)
-        if (
-            signs[~self._equality[active]] < -REFINE_TOLERANCE * (1.0 + float(np.abs(multipliers).max(initial=0.0)))
-        ).any():
-            return None
-        gradient = P @ candidate + q + (C[active].T @ multipliers if k else 0.0)
-        if float(np.abs(gradient).max()) > REFINE_TOLERANCE * scale * (1.0 + float(np.abs(P).max())):
+        # Multipliers: >= 0 on an upper bound, <= 0 on a lower one, free on an equality.
+        sides = self._sides[: len(active)]
+        sides[:] = upper[active]
+        sides -= lower[active]
+        sides[self._equality[active]] = 0.0
+        if (solution[n:] * sides).min(initial=0.0) < -REFINE_TOLERANCE * (1.0 + np.abs(solution[n:]).max(initial=0.0)):
             return None
         return candidate
 
@@ -235,6 +232,9 @@ class OsqpBackend(QpBackend):
         self._triu = upper_triangle_order(n)
         self._equality = np.zeros(m, dtype=bool)
         self._equality[m_box + m_ineq :] = True
+        self._kkt = np.zeros((n + m, n + m))  # the refinement's KKT system, its leading block used
+        self._kkt_rhs = np.zeros(n + m)
+        self._sides = np.zeros(m)
         self._key = key
         self._workspace = None
 
