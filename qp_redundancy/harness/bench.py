@@ -26,6 +26,7 @@ import numpy as np
 from ..control.controllers import Controller, WeightedQpController, WeightedQpParams
 from ..control.controllers.qp_stack import QpParams, obstacle_task_names
 from ..control.qp.osqp_ import DEFAULT_SETTINGS
+from ..control.qp.quadprog_ import installed as quadprog_installed
 from ..control.scene import Scene
 from ..control.state import Reference, State
 from ..control.tasks import ObstacleDistanceSpec
@@ -243,8 +244,16 @@ def run_benchmark(
         None,
     )
     scaling = scaling_run(experiment, driver_params, min(ticks, 600))
-    exact = exactness(
-        experiment, {"osqp": "osqp", "exact": EXACT_SOLVER}, ticks, [driver, *([hierarchical] if hierarchical else [])]
+    # The exact reference is quadprog, a test extra: without it there are no exactness figures.
+    exact = (
+        exactness(
+            experiment,
+            {"osqp": "osqp", "exact": EXACT_SOLVER},
+            ticks,
+            [driver, *([hierarchical] if hierarchical else [])],
+        )
+        if quadprog_installed()
+        else None
     )
     start = time.perf_counter()
     run_experiment(experiment)
@@ -291,8 +300,9 @@ def run_benchmark(
         ratios["hierarchical_vs_pseudoinverse"] = timings[hierarchical].median_us / timings[pinv].median_us
     result["ratios"] = ratios
     figures = dict(ratios)
-    figures["exactness_osqp_rad_s"] = max(exact["osqp"].values())
-    figures["exactness_exact_rad_s"] = max(exact["exact"].values())
+    if exact is not None:
+        figures["exactness_osqp_rad_s"] = max(exact["osqp"].values())
+        figures["exactness_exact_rad_s"] = max(exact["exact"].values())
     if result["long_horizon_peak_rss_mb"] is not None:
         figures["long_horizon_peak_rss_mb"] = result["long_horizon_peak_rss_mb"]
     result["targets"] = {
@@ -332,7 +342,11 @@ def format_benchmark(result: dict[str, Any]) -> str:
         f"comparison experiment wall time ({result['compare_ticks']} ticks per controller, metrics included): "
         f"{result['compare_wall_s']:.2f} s",
         "max |qdot - qdot_exact| over every tick (weighted and hierarchical QP; binding: velocity_limit 0.3 rad/s): "
-        + ", ".join(f"{k} nominal {v['nominal']:.1e}, binding {v['binding']:.1e} rad/s" for k, v in exact.items()),
+        + (
+            ", ".join(f"{k} nominal {v['nominal']:.1e}, binding {v['binding']:.1e} rad/s" for k, v in exact.items())
+            if exact is not None
+            else "not measured (the exact reference needs quadprog: pip install qp-redundancy[test])"
+        ),
         "long_horizon.yaml peak resident memory: " + ("not measured" if memory is None else f"{memory:.0f} MB"),
         "",
         "targets (ratios of medians from this run):",
