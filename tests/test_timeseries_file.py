@@ -10,7 +10,10 @@ from qp_redundancy.control.trajectory import LineTrajectory
 from qp_redundancy.harness.results.files import read_timeseries, timeseries_csv, write_timeseries
 
 
-def test_numpy_writer_is_byte_identical_to_the_csv_module(scene, tmp_path) -> None:
+def test_numpy_writer_is_byte_identical_to_the_csv_module(scene, tmp_path, monkeypatch) -> None:
+    from qp_redundancy.harness.results import files
+
+    monkeypatch.setattr(files, "CHUNK_TICKS", 64)  # several chunks, the last one partial
     trajectory = LineTrajectory(np.array([0.617, -0.2, 0.199]), np.array([0.617, 0.2, 0.199]), 1.0, 0.1, legs=2)
     log = simulate(scene, WeightedQpController(0.01, WeightedQpParams()), trajectory, 0.01)
     # Values a writer could format differently: negative zero, tiny, huge, infinite.

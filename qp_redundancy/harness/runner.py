@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -105,6 +106,10 @@ def run_experiment(experiment: Experiment, progress: Callable[[str], None] | Non
             if run.interrupted:
                 result.interrupted = True
                 break
+            # The controller, its MuJoCo data and mink objects form reference cycles: free them
+            # before the next controller runs rather than whenever the collector gets to them.
+            del controller
+            gc.collect()
     except KeyboardInterrupt:  # between two controllers
         result.interrupted = True
     return result

@@ -79,22 +79,27 @@ def timeseries_header(log: RunLog) -> list[str]:
     return header
 
 
-def timeseries_table(log: RunLog) -> np.ndarray:
-    """The run's records as one (ticks x columns) array, in :func:`timeseries_header`'s order."""
-    distances = log.distances.transpose(0, 2, 1).reshape(log.ticks, -1)  # obstacle-major
+def timeseries_table(log: RunLog, rows: slice = slice(None)) -> np.ndarray:
+    """Ticks ``rows`` of the run's records as one (ticks x columns) array, in
+    :func:`timeseries_header`'s order."""
+    distances = log.distances[rows].transpose(0, 2, 1)  # obstacle-major
     return np.column_stack(
         [
-            log.time,
-            log.q,
-            log.qdot,
-            log.desired,
-            log.actual,
-            distances,
-            log.limit_margin,
-            log.compute_us,
-            log.obstacle_positions.reshape(log.ticks, -1),
+            log.time[rows],
+            log.q[rows],
+            log.qdot[rows],
+            log.desired[rows],
+            log.actual[rows],
+            distances.reshape(len(distances), -1),
+            log.limit_margin[rows],
+            log.compute_us[rows],
+            log.obstacle_positions[rows].reshape(len(distances), -1),
         ]
     )
+
+
+# Rows formatted per chunk: the whole table is never copied at once (20101 ticks are 8 MB).
+CHUNK_TICKS = 1024
 
 
 def write_timeseries(path: Path, log: RunLog) -> None:
@@ -106,7 +111,9 @@ def write_timeseries(path: Path, log: RunLog) -> None:
     """
     with atomic_path(Path(path)) as temporary, temporary.open("w", newline="") as stream:
         stream.write(",".join(timeseries_header(log)) + "\r\n")
-        np.savetxt(stream, timeseries_table(log), fmt="%.9g", delimiter=",", newline="\r\n")
+        for start in range(0, log.ticks, CHUNK_TICKS):
+            rows = slice(start, start + CHUNK_TICKS)
+            np.savetxt(stream, timeseries_table(log, rows), fmt="%.9g", delimiter=",", newline="\r\n")
 
 
 def timeseries_csv(log: RunLog) -> str:

@@ -115,11 +115,17 @@ def plot_periods(results: dict[str, dict[str, Any]], out_dir: Path) -> Path | No
 
 def save_figure(fig: Any, path: Path) -> Path:
     """Lay out, write (to a temporary file, then renamed) and close a figure."""
+    import gc
+
     import matplotlib.pyplot as plt
 
     path = Path(path)
+    fig.set_dpi(110)  # the dpi it is saved at: layout and saving share one Agg renderer
     fig.tight_layout()
     with atomic_path(path) as temporary:
         fig.savefig(temporary, dpi=110)
     plt.close(fig)
+    # A closed figure is a web of reference cycles: collect it now, before the next is drawn,
+    # so that long runs' figures do not pile up (the long horizon's peak memory).
+    gc.collect()
     return path
