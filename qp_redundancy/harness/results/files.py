@@ -67,8 +67,8 @@ def write_folder(out_dir: Path, fill: Callable[[Path], None]) -> None:
         raise
 
 
-def timeseries_csv(log: RunLog) -> str:
-    """The per-tick records of a run as CSV text, one column per quantity (SI units)."""
+def timeseries_header(log: RunLog) -> list[str]:
+    """The column names of a run's time series (SI units)."""
     scene = log.scene
     arm = [scene.geom_name(g) for g in scene.arm_geom_ids]
     header = ["t"] + [f"q{i + 1}" for i in range(scene.nv)] + [f"qdot{i + 1}" for i in range(scene.nv)]
@@ -76,24 +76,53 @@ def timeseries_csv(log: RunLog) -> str:
     header += [f"dist_{g}_{o}" for o in scene.obstacle_ids for g in arm]
     header += [f"margin{i + 1}" for i in range(scene.nv)] + ["compute_us"]
     header += [f"pos_{o}_{a}" for o in scene.obstacle_ids for a in "xyz"]
-    distances = log.distances.transpose(0, 2, 1).reshape(log.ticks, -1)  # obstacle-major
-    table = np.column_stack(
+    return header
+
+
+def timeseries_table(log: RunLog, rows: slice = slice(None)) -> np.ndarray:
+    """Ticks ``rows`` of the run's records as one (ticks x columns) array, in
+    :func:`timeseries_header`'s order."""
+    distances = log.distances[rows].transpose(0, 2, 1)  # obstacle-major
+    return np.column_stack(
         [
-            log.time,
-            log.q,
-            log.qdot,
-            log.desired,
-            log.actual,
-            distances,
-            log.limit_margin,
-            log.compute_us,
-            log.obstacle_positions.reshape(log.ticks, -1),
+            log.time[rows],
+            log.q[rows],
+            log.qdot[rows],
+            log.desired[rows],
+            log.actual[rows],
+            distances.reshape(len(distances), -1),
+            log.limit_margin[rows],
+            log.compute_us[rows],
+            log.obstacle_positions[rows].reshape(len(distances), -1),
         ]
     )
+
+
+# Rows formatted per chunk: the whole table is never copied at once (20101 ticks are 8 MB).
+CHUNK_TICKS = 1024
+
+
+def write_timeseries(path: Path, log: RunLog) -> None:
+    """Write the per-tick records of a run as CSV, one column per quantity (SI units).
+
+    Every number is written with 9 significant digits (``%.9g``) and every line ends in CRLF,
+    as Python's csv module writes them; numpy formats the rows straight into the file, so no
+    text of the whole table is ever held in memory.
+    """
+    with atomic_path(Path(path)) as temporary, temporary.open("w", newline="") as stream:
+        stream.write(",".join(timeseries_header(log)) + "\r\n")
+        for start in range(0, log.ticks, CHUNK_TICKS):
+            rows = slice(start, start + CHUNK_TICKS)
+            np.savetxt(stream, timeseries_table(log, rows), fmt="%.9g", delimiter=",", newline="\r\n")
+
+
+def timeseries_csv(log: RunLog) -> str:
+    """The text :func:`write_timeseries` writes, built with Python's csv module (kept as the
+    definition the numpy writer is checked against)."""
     buffer = io.StringIO()
     writer = csv.writer(buffer)
-    writer.writerow(header)
-    writer.writerows([[f"{v:.9g}" for v in row] for row in table])
+    writer.writerow(timeseries_header(log))
+    writer.writerows([[f"{v:.9g}" for v in row] for row in timeseries_table(log)])
     return buffer.getvalue()
 
 
