@@ -17,10 +17,46 @@ class QpSolution:
     status: str
 
 
+@dataclass(frozen=True)
+class QpProblem:
+    """min_x 1/2 x'Px + q'x s.t. Gx <= h, Ax = b, and lb <= x <= ub (or lb <= Bx <= ub when B
+    is given). Dense arrays; h and ub may hold +inf, lb -inf."""
+
+    P: np.ndarray
+    q: np.ndarray
+    G: np.ndarray | None = None
+    h: np.ndarray | None = None
+    A: np.ndarray | None = None
+    b: np.ndarray | None = None
+    lb: np.ndarray | None = None
+    ub: np.ndarray | None = None
+    B: np.ndarray | None = None
+
+    def arrays(
+        self,
+    ) -> tuple[
+        np.ndarray,
+        np.ndarray,
+        np.ndarray | None,
+        np.ndarray | None,
+        np.ndarray | None,
+        np.ndarray | None,
+        np.ndarray | None,
+        np.ndarray | None,
+        np.ndarray | None,
+    ]:
+        """(P, q, G, h, A, b, lb, ub, B)."""
+        return self.P, self.q, self.G, self.h, self.A, self.b, self.lb, self.ub, self.B
+
+
 class QpBackend(abc.ABC):
-    """Owns its solver state (workspace, warm start) between calls."""
+    """Owns its solver state (workspace, warm start) between calls. A backend implements
+    :meth:`solve_problem`; :meth:`solve` is the same call with the arrays as arguments."""
 
     @abc.abstractmethod
+    def solve_problem(self, problem: QpProblem) -> QpSolution:
+        """The solution of ``problem``, or a failure as a value (never raises)."""
+
     def solve(
         self,
         P: np.ndarray,
@@ -35,6 +71,7 @@ class QpBackend(abc.ABC):
     ) -> QpSolution:
         """Solve min 1/2 x'Px + q'x s.t. Gx <= h, Ax = b, lb <= x <= ub, or lb <= Bx <= ub
         when B is given (dense inputs; h and ub may hold +inf, lb -inf)."""
+        return self.solve_problem(QpProblem(P, q, G, h, A, b, lb, ub, B))
 
 
 def checked(x: np.ndarray | None, status: str, solved: bool) -> QpSolution:

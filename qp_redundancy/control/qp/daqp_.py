@@ -22,7 +22,7 @@ from typing import Any
 import daqp
 import numpy as np
 
-from .base import QpBackend, QpSolution, checked
+from .base import QpBackend, QpProblem, QpSolution, checked
 
 EXACT_SETTINGS: dict[str, float] = {
     # A constraint violated by less than this (in its own units, rad for the joint box)
@@ -78,18 +78,8 @@ class DaqpBackend(QpBackend):
         self._key: tuple[int, int, int, int, int] | None = None
         self._warm = False  # the workspace holds a solved problem of this shape
 
-    def solve(
-        self,
-        P: np.ndarray,
-        q: np.ndarray,
-        G: np.ndarray | None = None,
-        h: np.ndarray | None = None,
-        A: np.ndarray | None = None,
-        b: np.ndarray | None = None,
-        lb: np.ndarray | None = None,
-        ub: np.ndarray | None = None,
-        B: np.ndarray | None = None,
-    ) -> QpSolution:
+    def solve_problem(self, problem: QpProblem) -> QpSolution:
+        P, q, G, h, A, b, lb, ub, B = problem.arrays()
         n = len(q)
         box = lb is not None or ub is not None
         m_simple = n if box and B is None else 0

@@ -32,7 +32,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from .base import QpBackend, QpSolution, checked
+from .base import QpBackend, QpProblem, QpSolution, checked
 from .daqp_ import DaqpBackend
 
 DEFAULT_SETTINGS: dict[str, object] = {
@@ -116,18 +116,8 @@ class OsqpBackend(QpBackend):
         self._fallback: DaqpBackend | None = None
         self.fallbacks = 0  # solves the refinement could not certify, given to DAQP
 
-    def solve(
-        self,
-        P: np.ndarray,
-        q: np.ndarray,
-        G: np.ndarray | None = None,
-        h: np.ndarray | None = None,
-        A: np.ndarray | None = None,
-        b: np.ndarray | None = None,
-        lb: np.ndarray | None = None,
-        ub: np.ndarray | None = None,
-        B: np.ndarray | None = None,
-    ) -> QpSolution:
+    def solve_problem(self, problem: QpProblem) -> QpSolution:
+        P, q, G, h, A, b, lb, ub, B = problem.arrays()
         n = len(q)
         m_ineq = 0 if G is None else len(G)
         m_eq = 0 if A is None else len(A)

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import qpsolvers
 
-from .base import QpBackend, QpSolution, checked
+from .base import QpBackend, QpProblem, QpSolution, checked
 
 
 class QpsolversBackend(QpBackend):
@@ -30,18 +30,8 @@ class QpsolversBackend(QpBackend):
         self.solver = solver
         self.settings: dict[str, Any] = settings
 
-    def solve(
-        self,
-        P: np.ndarray,
-        q: np.ndarray,
-        G: np.ndarray | None = None,
-        h: np.ndarray | None = None,
-        A: np.ndarray | None = None,
-        b: np.ndarray | None = None,
-        lb: np.ndarray | None = None,
-        ub: np.ndarray | None = None,
-        B: np.ndarray | None = None,
-    ) -> QpSolution:
+    def solve_problem(self, problem: QpProblem) -> QpSolution:
+        P, q, G, h, A, b, lb, ub, B = problem.arrays()
         if B is not None:  # two-sided rows become one-sided inequalities here
             upper = np.full(len(B), np.inf) if ub is None else ub
             lower = np.full(len(B), -np.inf) if lb is None else lb

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import QpBackend, QpSolution, checked
+from .base import QpBackend, QpProblem, QpSolution, checked
 
 
 def installed() -> bool:
@@ -35,18 +35,8 @@ class QuadprogBackend(QpBackend):
         if not installed():
             raise ValueError("the exact reference needs the quadprog package (pip install qp-redundancy[test])")
 
-    def solve(
-        self,
-        P: np.ndarray,
-        q: np.ndarray,
-        G: np.ndarray | None = None,
-        h: np.ndarray | None = None,
-        A: np.ndarray | None = None,
-        b: np.ndarray | None = None,
-        lb: np.ndarray | None = None,
-        ub: np.ndarray | None = None,
-        B: np.ndarray | None = None,
-    ) -> QpSolution:
+    def solve_problem(self, problem: QpProblem) -> QpSolution:
+        P, q, G, h, A, b, lb, ub, B = problem.arrays()
         import quadprog
 
         n = len(q)
