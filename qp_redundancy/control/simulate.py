@@ -113,7 +113,8 @@ def simulate(
 
     Args:
         scene: the scene (its obstacles are moved in place by the motion laws).
-        controller: any registered controller; it is reset here.
+        controller: any registered controller; it is handed the trajectory
+            (:meth:`Controller.attach_trajectory`) and reset here.
         trajectory: the reference the end effector follows.
         dt: the control period (s).
         q0: the start configuration (rad); default the scene's start pose.
@@ -137,6 +138,7 @@ def simulate(
         scene.move_obstacle(name, motion.position(0.0))
         scene.obstacle_velocities[name] = motion.velocity(0.0)
     system = PLANTS[plant](scene, q, dt)
+    controller.attach_trajectory(trajectory)
     controller.reset(scene, q.copy())
     ticks = int(round(trajectory.duration / dt)) + 1
     nv, n_arm, n_obs = scene.nv, len(scene.arm_geom_ids), len(scene.obstacle_ids)

@@ -112,6 +112,7 @@ def interleaved_run(
     dt = experiment.dt
     q = next(iter(controllers.values()))[1].q0.copy()
     for controller, scene in controllers.values():
+        controller.attach_trajectory(trajectory)
         controller.reset(scene, q.copy())
     names = list(controllers)
     timings = {name: Timing([]) for name in names}

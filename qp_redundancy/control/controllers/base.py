@@ -15,6 +15,7 @@ from ..state import Event
 if TYPE_CHECKING:
     from ..scene import Scene
     from ..state import Reference, State
+    from ..trajectory import LineTrajectory
 
 P = TypeVar("P")
 
@@ -64,6 +65,13 @@ class Controller(abc.ABC, Generic[P]):
     @classmethod
     def check_scene(cls, params: P, scene: Scene, dt: float, source: str, key: str) -> None:
         """Raise ConfigError if ``scene`` or ``dt`` cannot serve ``params``; default: nothing."""
+
+    def attach_trajectory(self, trajectory: LineTrajectory | None) -> None:
+        """The reference the next run will follow, handed over before :meth:`reset` by
+        whoever runs the loop (``None``: not known in advance). The reference is a plan known
+        before the run, so a controller may preview it (read ``trajectory(t)`` for t ahead of
+        the tick); the tick's own ``reference`` argument stays the one it must track. Default:
+        ignored."""
 
     @abc.abstractmethod
     def reset(self, scene: Scene, q0: np.ndarray) -> None:
