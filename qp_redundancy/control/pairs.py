@@ -1,0 +1,121 @@
+"""Arm-obstacle pairs measured exactly within a range, with their identities.
+
+:class:`~qp_redundancy.control.kinematics.Kinematics` measures every pair up to one fixed
+cut-off and returns matrices; a controller that changes its range every tick (the closest
+distance plus a band) and re-queries the same pairs at a predicted configuration needs the
+pairs in range as a list, with the geoms each row belongs to. That is :func:`measure_pairs`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from .kinematics import Kinematics, geom_distance
+
+# Most a pair's distance can fall in one tick (m): 3.14 rad/s x 0.01 s on every joint with
+# under 0.6 m of lever arm is under 2 cm.
+REACH_MARGIN_M = 0.02
+# mj_geomDistance returns its cut-off itself for pairs farther apart than it.
+_FAR_TOLERANCE_M = 1e-12
+# Closest points closer than this (m) define no direction: the pair's gradient is left zero.
+_TOUCHING_M = 1e-12
+
+
+@dataclass(frozen=True)
+class PairSet:
+    """Arm-obstacle pairs measured at one configuration.
+
+    Attributes:
+        distances: signed distances d (m), negative in penetration; shape (n,).
+        gradients: grad d = dd/dq (m/rad), one row per pair; shape (n, nv).
+        drift: the obstacles' own contribution to d' (m/s): d' = grad d . qdot + drift.
+        geoms: (arm geom id, obstacle geom id) of each pair; shape (n, 2).
+    """
+
+    distances: np.ndarray
+    gradients: np.ndarray
+    drift: np.ndarray
+    geoms: np.ndarray
+
+    @classmethod
+    def empty(cls, nv: int) -> PairSet:
+        return cls(np.zeros(0), np.zeros((0, nv)), np.zeros(0), np.zeros((0, 2), dtype=int))
+
+    def __len__(self) -> int:
+        return len(self.distances)
+
+
+def measure_pairs(kinematics: Kinematics, reach_m: float) -> PairSet:
+    """Every arm-obstacle pair closer than ``reach_m`` (m), with its gradient and drift.
+
+    Pairs whose cheap lower bound (:meth:`Kinematics.distance_lower_bounds`) exceeds the reach
+    are skipped without an exact query. With p1 the closest point on the arm geom, p2 the one
+    on the obstacle and n = (p2 - p1) / |p2 - p1|:
+
+        grad d = -n^T J_p1 (m/rad),    drift = n^T v_obstacle (m/s)
+
+    for d >= 0; in penetration MuJoCo's points swap roles and both signs flip, as in
+    :class:`Kinematics`. Touching exactly (|p2 - p1| = 0) leaves the gradient zero this tick.
+
+    Args:
+        kinematics: the cache, updated to the configuration to measure.
+        reach_m: the range (m) within which pairs are measured.
+
+    Returns:
+        The pairs in range (possibly none).
+    """
+    model, data, scene = kinematics.model, kinematics.data, kinematics.scene
+    nv = scene.nv
+    candidates = np.argwhere(kinematics.distance_lower_bounds() < reach_m).tolist()
+    arm_ids = scene.arm_geom_ids
+    obstacle_ids = list(scene.obstacle_ids.values())
+    fromto = np.empty((len(candidates), 6))
+    kept: list[int] = []
+    distances: list[float] = []
+    geoms: list[tuple[int, int]] = []
+    for k, (i, j) in enumerate(candidates):
+        arm, obstacle = int(arm_ids[i]), int(obstacle_ids[j])
+        d = mujoco.mj_geomDistance(model, data, arm, obstacle, reach_m, fromto[k])
+        if d < reach_m - _FAR_TOLERANCE_M:
+            kept.append(k)
+            distances.append(d)
+            geoms.append((arm, obstacle))
+    if not kept:
+        return PairSet.empty(nv)
+    d = np.array(distances)
+    points = fromto[kept]
+    direction = points[:, 3:] - points[:, :3]
+    norm = np.sqrt(np.einsum("ij,ij->i", direction, direction))
+    scale = np.divide(np.where(d >= 0, -1.0, 1.0), norm, out=np.zeros_like(norm), where=norm > _TOUCHING_M)
+    direction *= scale[:, None]
+    jacobians = np.empty((len(kept), 3, nv))
+    body = model.geom_bodyid
+    for n, (arm, _) in enumerate(geoms):
+        mujoco.mj_jac(model, data, jacobians[n], None, points[n, :3], int(body[arm]))
+    gradients = np.einsum("ij,ijk->ik", direction, jacobians)
+    drift = np.zeros(len(kept))
+    if scene.obstacle_velocities:
+        names = {gid: name for name, gid in scene.obstacle_ids.items()}
+        for n, (_, obstacle) in enumerate(geoms):
+            velocity = scene.obstacle_velocities.get(names[obstacle])
+            if velocity is not None:
+                drift[n] = -float(direction[n] @ velocity)
+    return PairSet(d, gradients, drift, np.array(geoms, dtype=int))
+
+
+def closest_distance(kinematics: Kinematics, cutoff_m: float = 10.0) -> float:
+    """Exact distance (m) of the pair with the smallest cheap lower bound: an upper bound on
+    the arm's clearance, used to choose the range in which pairs are measured exactly
+    (``cutoff_m`` when that pair is farther than it)."""
+    bounds = kinematics.distance_lower_bounds()
+    if bounds.size == 0:  # no obstacle in the scene
+        return cutoff_m
+    i, j = np.unravel_index(int(np.argmin(bounds)), bounds.shape)
+    scene = kinematics.scene
+    geom = int(scene.arm_geom_ids[i])
+    obstacle = int(list(scene.obstacle_ids.values())[j])
+    d = geom_distance(kinematics.model, kinematics.data, geom, obstacle, cutoff_m, np.empty(6))
+    return float(d) if np.isfinite(d) else cutoff_m
