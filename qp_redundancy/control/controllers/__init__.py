@@ -9,6 +9,7 @@ from .hierarchical_qp import HierarchicalQpController, HierarchicalQpParams
 from .mink_ik import MinkIkController, MinkIkParams
 from .pseudoinverse import PseudoinverseController, PseudoinverseParams
 from .qp_stack import QpController, QpParams
+from .safe_qp import SafeQpController, SafeQpParams
 from .weighted_qp import WeightedQpController, WeightedQpParams
 
 
@@ -37,6 +38,8 @@ __all__ = [
     "PseudoinverseParams",
     "QpController",
     "QpParams",
+    "SafeQpController",
+    "SafeQpParams",
     "WeightedQpController",
     "WeightedQpParams",
     "build_controller",

@@ -1,0 +1,338 @@
+"""Always-feasible hard safety: velocity-damper distance rows that zero velocity meets in
+every state, tracking solved as least squares under them, clearance ascent and the
+clearance-maximising posture in what tracking leaves free, and a second differential-IK step
+inside the tick for precision."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Annotated
+
+import mink
+import mujoco
+import numpy as np
+
+from ...errors import ConfigError
+from ..clearance import ClearancePostureMap, soft_min_gradient
+from ..kinematics import Kinematics
+from ..limits import JointBoxLimit, VelocityDamperLimit
+from ..pairs import REACH_MARGIN_M, PairSet, closest_distance, measure_pairs
+from ..params import Ge, Gt, Le, join
+from .base import Controller, register_controller
+from .hard_rows import HardRows, RowSolver, inverse_3x3
+
+if TYPE_CHECKING:
+    from ..scene import Scene
+    from ..state import Reference, State
+    from ..trajectory import LineTrajectory
+
+# Exact-distance backtracking: halvings of the step tried before the step becomes zero.
+_BACKTRACK_HALVINGS = 7
+# k dt may exceed 1 by rounding only.
+_RATE_TOLERANCE = 1e-12
+
+
+@dataclass
+class SafeQpParams:
+    """Parameters of ``safe_qp`` (equations in :class:`SafeQpController`).
+
+    Attributes:
+        gain: end-effector feedback gain k (1/s); alpha = k dt is the fraction of the current
+            error removed in one tick (k dt <= 1; 100 at dt = 0.01 s is dead-beat).
+        second_order: re-linearise once inside the tick (a chord-Newton correction from the
+            predicted configuration q + dq, kept inside every hard row).
+        safety_distance: d_s (m), the distance the velocity damper never lets the arm cross.
+        detection_distance: d_i (m); arm-obstacle pairs closer than this get a hard row.
+        damper_gain: k_d (1/s) of the damper d' >= -k_d (d - d_s) (k_d dt <= 1).
+        clearance_gain: k_c (rad^2/(m s)); null-space ascent dq_c = k_c dt grad f, with f
+            the soft minimum of all arm-obstacle distances.
+        clearance_sharpness: beta (1/m) of the soft minimum f = -1/beta log sum exp(-beta d).
+        clearance_band: pairs farther than the closest exact distance plus this (m) are left
+            out of f (their weight is below exp(-beta band)).
+        clearance_speed: cap (rad/s) on |dq_c| / dt.
+        posture_gain: k_p (1/s) of the pull q* - q towards ``posture_target``.
+        posture_target: joint positions (rad), or None for the initial configuration.
+        secondary_weight: lambda (m^2/rad^2), the weight of ||dq - dq_sec||^2 against the
+            tracking residual ||J dq - dp*||^2 (m^2); small = tracking first.
+        velocity_limit: joint-speed bound (rad/s).
+        position_limit_gain: fraction of the distance to a joint limit allowed per tick.
+        posture_map: anticipation by the clearance-maximising posture: at reset, tabulate
+            q*(s) = argmax min d over the configurations with the end effector at
+            pa + s (pb - pa) (needs the trajectory handed over before the run), and pull q
+            towards q*(s(t + lookahead)) in the null space of tracking.
+        posture_map_gain: k_m (1/s) of that pull.
+        posture_map_speed: cap (rad/s) on |k_m (q* - q)|, so that the pull never takes the
+            joint-speed budget tracking needs.
+        posture_map_points: points of the table along PA-PB.
+        posture_map_smoothness: weight (m/rad^2) anchoring each table entry to its
+            neighbour's configuration (the clearance maximum is often a plateau).
+        posture_map_lookahead: how far ahead (s) along the reference the target is read.
+        preview: read the next tick's reference from the trajectory when the loop hands it
+            over (else a Taylor extrapolation with the jerk estimated from past accelerations).
+    """
+
+    gain: Annotated[float, Ge(0.0)] = 100.0
+    second_order: bool = True
+    safety_distance: Annotated[float, Ge(0.0)] = 0.005
+    detection_distance: Annotated[float, Gt(0.0)] = 0.10
+    damper_gain: Annotated[float, Gt(0.0)] = 20.0
+    clearance_gain: Annotated[float, Ge(0.0)] = 30.0
+    clearance_sharpness: Annotated[float, Gt(0.0)] = 200.0
+    clearance_band: Annotated[float, Gt(0.0)] = 0.03
+    clearance_speed: Annotated[float, Gt(0.0)] = 20.0
+    posture_gain: Annotated[float, Ge(0.0)] = 0.0
+    posture_target: list[float] | None = None
+    secondary_weight: Annotated[float, Gt(0.0)] = 1e-4
+    velocity_limit: Annotated[float, Gt(0.0)] = math.pi
+    position_limit_gain: Annotated[float, Gt(0.0), Le(1.0)] = 0.95
+    posture_map: bool = True
+    posture_map_gain: Annotated[float, Ge(0.0)] = 10.0
+    posture_map_speed: Annotated[float, Gt(0.0)] = 1.5
+    posture_map_points: Annotated[int, Ge(3)] = 15
+    posture_map_lookahead: Annotated[float, Ge(0.0)] = 0.1
+    posture_map_smoothness: Annotated[float, Ge(0.0)] = 0.01
+    preview: bool = True
+
+
+def check_rates(params: SafeQpParams, dt: float, source: str, key: str) -> None:
+    """Raise ConfigError unless k dt <= 1 and k_d dt <= 1 and d_i > d_s."""
+    if params.gain * dt > 1.0 + _RATE_TOLERANCE:
+        raise ConfigError(source, join(key, "gain"), f"expected gain * dt <= 1 (dt = {dt:g} s), got {params.gain!r}")
+    if params.damper_gain * dt > 1.0 + _RATE_TOLERANCE:
+        raise ConfigError(
+            source,
+            join(key, "damper_gain"),
+            f"expected damper_gain * dt <= 1 (dt = {dt:g} s), got {params.damper_gain!r}",
+        )
+    if params.detection_distance <= params.safety_distance:
+        raise ConfigError(
+            source,
+            join(key, "detection_distance"),
+            f"expected a value > safety_distance ({params.safety_distance:g}), got {params.detection_distance!r}",
+        )
+
+
+@register_controller
+class SafeQpController(Controller[SafeQpParams]):
+    """One small dense QP per tick, solved by daqp, on the displacement dq = qdot dt (rad):
+
+        min_dq  ||J dq - dp*||^2 + lambda ||dq - dq_sec||^2
+        s.t.    lb <= dq <= ub,  G dq <= h           (:class:`HardRows`; dq = 0 feasible)
+
+    * J (m/rad): 3 x nv position Jacobian of site ``ee``. dp* = p* - p (m), with
+      p* = p_d(t + dt) - (1 - alpha)(p_d(t) - p), alpha = gain dt: the next tick's reference
+      (read from the trajectory handed over by :meth:`attach_trajectory`, else
+      p_d + v dt + a dt^2/2 + j dt^3/6 with j from past accelerations) and the current error
+      reduced by alpha.
+    * G dq <= h: :class:`~qp_redundancy.control.limits.VelocityDamperLimit`, the damper
+      -grad d . dq <= max(0, k_d dt (d - d_s) + drift dt) on every pair with d < d_i; h >= 0,
+      so zero velocity meets every row in every state, inside the margin included.
+    * dq_sec = dt clip(k_c grad f, v_c) + dt k_p (q* - q) + dt clip(k_m (q_map - q), v_m):
+      ascent of the soft minimum f of all arm-obstacle distances (acts at every distance,
+      strongest on the closest pairs), a posture pull and the pull towards the
+      clearance-maximising posture q_map ahead on the path; lambda small makes them act (to
+      O(lambda)) only in the null space of tracking, while every hard row holds.
+    * When the hard rows forbid tracking, the minimiser is the least-squares tracking step
+      within them (the lambda term only regularises).
+    * Second-order step (``second_order``): with r = p* - p(q + dq) evaluated by forward
+      kinematics, dq += t J^T (J J^T)^-1 r with the largest t in [0, 1] that keeps every hard
+      row (a chord-Newton step: J at q; its change over one tick alters the correction by
+      O(|dq|) of itself).
+    * Exact-distance backtracking: the command is t dq with the largest t in {1, 1/2, ...,
+      1/64, 0} such that every pair in range keeps d(q + t dq) >= min(d(q), d_s) / 2 on its
+      exact distance; t = 0 meets it, so d stays > 0 on every tick from any start with d > 0,
+      whatever the curvature the linear rows miss.
+    * Failure handling (:class:`RowSolver`): a daqp failure is retried (event
+      ``solver_retry``; the command is still the QP's minimiser); only if every solver fails
+      (event ``solver_failure``) the command is the least-squares step scaled into the rows.
+    """
+
+    type_name = "safe_qp"
+    params_type = SafeQpParams
+
+    def __init__(self, dt: float, params: SafeQpParams | None = None, **kwargs: object):
+        super().__init__(dt, params, **kwargs)
+        check_rates(self.params, self.dt, "<arguments>", "")
+        self.trajectory: LineTrajectory | None = None
+        self._reference_table: dict[int, np.ndarray] = {}
+        self.last_rows: HardRows | None = None
+
+    @classmethod
+    def check_scene(cls, params: SafeQpParams, scene: Scene, dt: float, source: str, key: str) -> None:
+        check_rates(params, dt, source, key)
+        if params.posture_target is not None and len(params.posture_target) != scene.nv:
+            raise ConfigError(
+                source,
+                join(key, "posture_target"),
+                f"expected {scene.nv} joint positions, got {len(params.posture_target)}",
+            )
+
+    # -- set-up ------------------------------------------------------------------------------
+
+    def attach_trajectory(self, trajectory: LineTrajectory | None) -> None:
+        """Keep the reference (if ``preview``) and tabulate p_d at every tick of the run."""
+        self.trajectory = trajectory if self.params.preview else None
+        self._reference_table = {}
+        if self.trajectory is not None:
+            for key in range(int(round(self.trajectory.duration / self.dt)) + 2):
+                self._reference_table[key] = np.asarray(self.trajectory(key * self.dt).position, dtype=float)
+
+    def _reference_at(self, time: float) -> np.ndarray:
+        """p_d(time) (m) from the attached trajectory, memoised per tick index."""
+        assert self.trajectory is not None
+        key = int(round(time / self.dt))
+        if abs(key * self.dt - time) > 1e-9:
+            return np.asarray(self.trajectory(time).position, dtype=float)
+        value = self._reference_table.get(key)
+        if value is None:
+            value = self._reference_table[key] = np.asarray(self.trajectory(time).position, dtype=float)
+        return value
+
+    def reset(self, scene: Scene, q0: np.ndarray) -> None:
+        p = self.params
+        self.scene = scene
+        self.kinematics = Kinematics(scene, mink.Configuration(scene.model, q0), p.detection_distance)
+        self.box = JointBoxLimit(self.kinematics, p.velocity_limit, p.position_limit_gain)
+        self.damper = VelocityDamperLimit(self.kinematics, p.safety_distance, p.detection_distance, p.damper_gain)
+        self.posture = np.asarray(q0 if p.posture_target is None else p.posture_target, dtype=float).copy()
+        self.solver = RowSolver()
+        self._data = mujoco.MjData(scene.model)  # for the predicted configuration q + dq
+        self._fromto = np.empty(6)
+        self._accelerations: list[np.ndarray] = []
+        self._eye = np.eye(scene.nv)
+        self.last_rows = None
+        self.last_clearance = math.inf
+        self._closest: float | None = None
+        self.posture_map: ClearancePostureMap | None = None
+        self._posture_table: dict[int, np.ndarray] = {}
+        if p.posture_map and self.trajectory is not None and scene.obstacle_ids:
+            self.posture_map = ClearancePostureMap.build(
+                scene, self.trajectory.pa, self.trajectory.pb, q0, p.posture_map_points, p.posture_map_smoothness
+            )
+
+    # -- per tick ----------------------------------------------------------------------------
+
+    def predicted_reference(self, state: State, reference: Reference) -> np.ndarray:
+        """p_d(t + dt) (m): from the attached trajectory, else a third-order Taylor step."""
+        dt = self.dt
+        if self.trajectory is not None:
+            return self._reference_at(state.time + dt)
+        history = self._accelerations
+        history.append(np.asarray(reference.acceleration, dtype=float))
+        del history[:-2]
+        jerk = (history[-1] - history[0]) / dt if len(history) == 2 else np.zeros(3)
+        return np.asarray(
+            reference.position + dt * reference.velocity + dt**2 / 2 * reference.acceleration + dt**3 / 6 * jerk
+        )
+
+    def hard_rows(self, pairs: PairSet) -> HardRows:
+        """The box and the damper rows at the kinematics' current configuration."""
+        lb, ub = self.box.bounds(self.kinematics.configuration, self.dt)
+        G, h = self.damper.rows(pairs, self.dt)
+        return HardRows(lb, ub, G, h)
+
+    def _posture_target(self, time: float) -> np.ndarray:
+        """q_map(s(t + lookahead)) (rad), memoised per tick (the reference is a known plan)."""
+        assert self.posture_map is not None
+        key = int(round(time / self.dt))
+        value = self._posture_table.get(key)
+        if value is None:
+            ahead = self._reference_at(time + self.params.posture_map_lookahead)
+            value = self._posture_table[key] = self.posture_map(self.posture_map.parameter(ahead))
+        return value
+
+    def secondary_step(self, pairs: PairSet, q: np.ndarray, time: float = 0.0) -> np.ndarray:
+        """dq_sec (rad): clearance ascent (capped) plus the posture pulls, for this tick."""
+        p, dt = self.params, self.dt
+        step = dt * p.posture_gain * (self.posture - q)
+        if self.posture_map is not None:
+            pull = p.posture_map_gain * (self._posture_target(time) - q)
+            speed = math.sqrt(float(pull @ pull))
+            if speed > p.posture_map_speed:
+                pull *= p.posture_map_speed / speed
+            step = step + dt * pull
+        if p.clearance_gain > 0 and len(pairs):
+            value, grad = soft_min_gradient(pairs, p.clearance_sharpness)
+            self.last_clearance = value
+            ascent = p.clearance_gain * grad
+            speed = math.sqrt(float(ascent @ ascent))
+            if speed > p.clearance_speed:
+                ascent *= p.clearance_speed / speed
+            step = step + dt * ascent
+        return np.asarray(step)
+
+    def __call__(self, state: State, reference: Reference) -> np.ndarray:
+        p, dt, kin = self.params, self.dt, self.kinematics
+        kin.update(state.q)
+        # Pairs are measured exactly up to the closest distance plus the band (or the detection
+        # distance if farther). The closest distance is last tick's, plus REACH_MARGIN_M: more
+        # than any pair's distance can change in one tick at the joint-speed limit.
+        if self._closest is None:
+            self._closest = closest_distance(kin)
+        reach = max(p.detection_distance, self._closest + p.clearance_band + REACH_MARGIN_M)
+        pairs = measure_pairs(kin, reach)
+        self._closest = float(pairs.distances.min()) if len(pairs) else None
+        rows = self.hard_rows(pairs)
+        self.last_rows = rows
+        position = kin.ee_position().copy()
+        target = self.predicted_reference(state, reference) - (1.0 - p.gain * dt) * (reference.position - position)
+        J = kin.ee_jacobian()
+        dq_sec = self.secondary_step(pairs, state.q, state.time)
+        H = J.T @ J + p.secondary_weight * self._eye
+        f = -(J.T @ (target - position) + p.secondary_weight * dq_sec)
+        dq = self.solve(state, H, f, rows)
+        if p.second_order:
+            dq = self.second_order_step(state.q, dq, target, rows, J)
+        dq = self.exact_safe_step(state.q, dq, pairs)
+        return np.asarray(dq / dt)
+
+    def solve(self, state: State | None, H: np.ndarray, f: np.ndarray, rows: HardRows) -> np.ndarray:
+        """The argmin of 1/2 dq'H dq + f'dq under ``rows`` (see :class:`RowSolver`); reports a retry
+        or a failure as an event when ``state`` is given."""
+        solution = self.solver.solve(H, f, rows)
+        if state is not None and solution.path == "retry":
+            self._report(state, "solver_retry", "daqp failed; solved again (regularised daqp or OSQP)")
+        elif state is not None and solution.path == "last_resort":
+            self._report(
+                state, "solver_failure", "safe QP: every solver failed; least-squares step scaled into the hard rows"
+            )
+        return solution.dq
+
+    def exact_safe_step(self, q: np.ndarray, dq: np.ndarray, pairs: PairSet) -> np.ndarray:
+        """The step t dq with the largest t in {1, 1/2, ..., 1/64, 0} that keeps every pair within the
+        detection distance, on its exact distance at q + t dq, at
+
+            d(q + t dq) >= min(d(q), d_s) / 2   (m).
+
+        The linear damper rows make t = 1 the rule; this catches what their first-order
+        model misses (curvature at full speed). A pair beyond the detection distance cannot
+        reach an obstacle in one tick.
+        """
+        p = self.params
+        near = pairs.distances < p.detection_distance
+        if not near.any():
+            return dq
+        ids = pairs.geoms[near].tolist()
+        required = (0.5 * np.minimum(pairs.distances[near], p.safety_distance)).tolist()
+        model, data, fromto = self.scene.model, self._data, self._fromto
+        cutoff = p.detection_distance + REACH_MARGIN_M
+        t = 1.0
+        for _ in range(_BACKTRACK_HALVINGS):
+            data.qpos[:] = q + t * dq
+            mujoco.mj_kinematics(model, data)
+            if all(mujoco.mj_geomDistance(model, data, a, b, cutoff, fromto) >= r for (a, b), r in zip(ids, required)):
+                return t * dq
+            t *= 0.5
+        return np.zeros_like(dq)
+
+    def second_order_step(
+        self, q: np.ndarray, dq: np.ndarray, target: np.ndarray, rows: HardRows, J: np.ndarray
+    ) -> np.ndarray:
+        """The step dq + t J^T (J J^T)^-1 (p* - p(q + dq)), t in [0, 1] as large as the rows allow."""
+        model, data = self.scene.model, self._data
+        data.qpos[:] = q + dq
+        mujoco.mj_kinematics(model, data)
+        residual = target - data.site_xpos[self.scene.ee_site_id]
+        correction = J.T @ (inverse_3x3(J @ J.T) @ residual)
+        return np.asarray(dq + rows.max_step(dq, correction) * correction)
