@@ -47,6 +47,7 @@ def test_bench_command_prints_and_writes_every_figure(tmp_path, capsys) -> None:
         "hierarchical_qp",
         "safety_first_qp",
         "mink_ik",
+        "safe_qp",
     }
     for row in figures["controllers"].values():
         assert row["median_us"] > 0 and row["p99_us"] >= row["median_us"]

@@ -36,3 +36,7 @@ controllers:
     levels: [[keep_red, keep_green], [ee], [avoid_red, avoid_green], [posture]]
   mink_ik:
     type: mink_ik              # plain mink.solve_ik: FrameTask, PostureTask, mink's own limits (daqp)
+  safe_qp:
+    type: safe_qp              # recommended: hard velocity-damper rows that zero velocity always
+                               # meets, least-squares tracking under them, clearance ascent and the
+                               # clearance-maximising posture in the null space, second-order step
