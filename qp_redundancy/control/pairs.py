@@ -14,9 +14,11 @@ import mujoco
 import numpy as np
 
 from .kinematics import Kinematics, geom_distance
+from .scene import Scene
 
-# Most a pair's distance can fall in one tick (m): 3.14 rad/s x 0.01 s on every joint with
-# under 0.6 m of lever arm is under 2 cm.
+# Extra range (m) in which a controller measures pairs beyond last tick's closest distance: a
+# typical tick moves the arm's points by well under 2 cm. It serves soft objectives only; a
+# hard check that needs every pair uses :func:`lever_bound_m` instead.
 REACH_MARGIN_M = 0.02
 # mj_geomDistance returns its cut-off itself for pairs farther apart than it.
 _FAR_TOLERANCE_M = 1e-12
@@ -119,3 +121,30 @@ def closest_distance(kinematics: Kinematics, cutoff_m: float = 10.0) -> float:
     obstacle = int(list(scene.obstacle_ids.values())[j])
     d = geom_distance(kinematics.model, kinematics.data, geom, obstacle, cutoff_m, np.empty(6))
     return float(d) if np.isfinite(d) else cutoff_m
+
+
+def lever_bound_m(scene: Scene) -> float:
+    """An upper bound L (m) on the distance from any joint axis to any point of the arm's
+    collision geoms, in every configuration, so that a displacement dq moves no arm point by
+    more than L sum_i |dq_i|.
+
+    Along the chain from the world to a geom, each body sits at a fixed offset |body_pos| from
+    its parent's frame, each joint at |jnt_pos| from its body's, and every point of a geom lies
+    within its bounding sphere (centre offset |geom_pos|, radius rbound). By the triangle
+    inequality, L = sum of |body_pos| over the arm's bodies and their ancestors
+    + max |jnt_pos| + max (|geom_pos| + rbound) bounds every such distance.
+    """
+    model = scene.model
+    bodies: set[int] = set()
+    for geom in scene.arm_geom_ids:
+        body = int(model.geom_bodyid[geom])
+        while body != 0:
+            bodies.add(body)
+            body = int(model.body_parentid[body])
+    chain = sum(float(np.linalg.norm(model.body_pos[b])) for b in bodies)
+    joint = max((float(np.linalg.norm(model.jnt_pos[j])) for j in range(model.njnt)), default=0.0)
+    geom = max(
+        (float(np.linalg.norm(model.geom_pos[g])) + float(model.geom_rbound[g]) for g in scene.arm_geom_ids),
+        default=0.0,
+    )
+    return chain + joint + geom

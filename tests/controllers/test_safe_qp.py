@@ -5,6 +5,7 @@ report's scene."""
 from __future__ import annotations
 
 import mink
+import mujoco
 import numpy as np
 import pytest
 import qpsolvers
@@ -12,7 +13,7 @@ import qpsolvers
 from qp_redundancy.control.controllers import SafeQpController
 from qp_redundancy.control.controllers.hard_rows import HardRows
 from qp_redundancy.control.limits import VelocityDamperLimit
-from qp_redundancy.control.pairs import measure_pairs
+from qp_redundancy.control.pairs import lever_bound_m, measure_pairs
 from qp_redundancy.control.scene import Scene
 from qp_redundancy.control.state import State
 from qp_redundancy.control.trajectory import Sample
@@ -150,6 +151,32 @@ def test_last_resort_moves_towards_the_reference(monkeypatch: pytest.MonkeyPatch
     assert controller.last_rows is not None
     assert controller.last_rows.violation(qdot * DT) <= 1e-9
     assert [e.kind for e in controller.events] == ["solver_failure"]
+
+
+def test_lever_bound_covers_every_arm_point_motion() -> None:
+    """No arm point moves by more than L sum|dq| over a step: checked on the arm geoms' corner
+    points of their bounding boxes, at random configurations and steps."""
+    rng = np.random.default_rng(RNG_SEED + 4)
+    scene = Scene.load(SCENE)
+    bound = lever_bound_m(scene)
+    data = mujoco.MjData(scene.model)
+    model = scene.model
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+
+    def points(q: np.ndarray) -> np.ndarray:
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        out = []
+        for g in scene.arm_geom_ids:
+            local = model.geom_aabb[g, :3] + corners * model.geom_aabb[g, 3:]
+            out.append(data.geom_xpos[g] + local @ data.geom_xmat[g].reshape(3, 3).T)
+        return np.vstack(out)
+
+    for _ in range(STATES):
+        q = rng.uniform(np.maximum(scene.joint_lower, -np.pi), np.minimum(scene.joint_upper, np.pi))
+        dq = rng.normal(size=scene.nv) * 0.05
+        moved = np.linalg.norm(points(q + dq) - points(q), axis=1).max()
+        assert moved <= bound * np.abs(dq).sum()
 
 
 def test_rates_beyond_one_tick_are_refused() -> None:

@@ -17,7 +17,7 @@ from ...errors import ConfigError
 from ..clearance import ClearancePostureMap, soft_min_gradient
 from ..kinematics import Kinematics
 from ..limits import JointBoxLimit, VelocityDamperLimit
-from ..pairs import REACH_MARGIN_M, PairSet, closest_distance, measure_pairs
+from ..pairs import REACH_MARGIN_M, PairSet, closest_distance, lever_bound_m, measure_pairs
 from ..params import Ge, Gt, Le, join
 from .base import Controller, register_controller
 from .hard_rows import HardRows, RowSolver, inverse_3x3
@@ -29,6 +29,8 @@ if TYPE_CHECKING:
 
 # Exact-distance backtracking: halvings of the step tried before the step becomes zero.
 _BACKTRACK_HALVINGS = 7
+# Exact distances are queried up to this (m); every requirement is far below it.
+_CHECK_CUTOFF_M = 1.0
 # k dt may exceed 1 by rounding only.
 _RATE_TOLERANCE = 1e-12
 
@@ -140,9 +142,9 @@ class SafeQpController(Controller[SafeQpParams]):
       row (a chord-Newton step: J at q; its change over one tick alters the correction by
       O(|dq|) of itself).
     * Exact-distance backtracking: the command is t dq with the largest t in {1, 1/2, ...,
-      1/64, 0} such that every pair in range keeps d(q + t dq) >= min(d(q), d_s) / 2 on its
-      exact distance; t = 0 meets it, so d stays > 0 on every tick from any start with d > 0,
-      whatever the curvature the linear rows miss.
+      1/64, 0} such that every pair keeps d(q + t dq) >= min(d(q), d_s) / 2 on its exact
+      distance (checked for the pairs a travel bound cannot clear); t = 0 meets it, so d stays
+      > 0 on every tick from any start with d > 0, whatever the curvature the rows miss.
     * Failure handling (:class:`RowSolver`): a daqp failure is retried (event
       ``solver_retry``; the command is still the QP's minimiser); only if every solver fails
       (event ``solver_failure``) the command is the least-squares step scaled into the rows.
@@ -204,6 +206,8 @@ class SafeQpController(Controller[SafeQpParams]):
         self.last_rows = None
         self.last_clearance = math.inf
         self._closest: float | None = None
+        self._reach_m = 0.0
+        self._lever_m = lever_bound_m(scene)
         self.posture_map: ClearancePostureMap | None = None
         self._posture_table: dict[int, np.ndarray] = {}
         if p.posture_map and self.trajectory is not None and scene.obstacle_ids:
@@ -265,13 +269,14 @@ class SafeQpController(Controller[SafeQpParams]):
     def __call__(self, state: State, reference: Reference) -> np.ndarray:
         p, dt, kin = self.params, self.dt, self.kinematics
         kin.update(state.q)
-        # Pairs are measured exactly up to the closest distance plus the band (or the detection
-        # distance if farther). The closest distance is last tick's, plus REACH_MARGIN_M: more
-        # than any pair's distance can change in one tick at the joint-speed limit.
+        # Pairs are measured exactly up to last tick's closest distance plus the band and
+        # REACH_MARGIN_M (or the detection distance if farther). The range serves the soft
+        # minimum; the hard check (exact_safe_step) does not rely on it.
         if self._closest is None:
             self._closest = closest_distance(kin)
         reach = max(p.detection_distance, self._closest + p.clearance_band + REACH_MARGIN_M)
         pairs = measure_pairs(kin, reach)
+        self._reach_m = reach
         self._closest = float(pairs.distances.min()) if len(pairs) else None
         rows = self.hard_rows(pairs)
         self.last_rows = rows
@@ -300,28 +305,43 @@ class SafeQpController(Controller[SafeQpParams]):
         return solution.dq
 
     def exact_safe_step(self, q: np.ndarray, dq: np.ndarray, pairs: PairSet) -> np.ndarray:
-        """The step t dq with the largest t in {1, 1/2, ..., 1/64, 0} that keeps every pair within the
-        detection distance, on its exact distance at q + t dq, at
+        """The step t dq with the largest t in {1, 1/2, ..., 1/64, 0} that keeps every
+        arm-obstacle pair, on its exact distance at q + t dq, at
 
             d(q + t dq) >= min(d(q), d_s) / 2   (m).
 
         The linear damper rows make t = 1 the rule; this catches what their first-order
-        model misses (curvature at full speed). A pair beyond the detection distance cannot
-        reach an obstacle in one tick.
+        model misses (curvature at full speed). t = 0 meets it, so by induction d stays > 0 on
+        every tick from any start with d > 0, whatever the curvature.
+
+        No arm point moves by more than L sum_i |dq_i| (L from :func:`lever_bound_m`, m), so
+        a pair farther than d_s / 2 + L sum_i |dq_i| cannot fall below its requirement: only
+        the others are checked. Every pair not measured this tick is at least ``reach`` away;
+        when the step is longer than that allows, every unmeasured pair is checked too.
         """
         p = self.params
-        near = pairs.distances < p.detection_distance
-        if not near.any():
+        threshold = 0.5 * p.safety_distance + self._lever_m * float(np.abs(dq).sum())
+        close = pairs.distances < threshold
+        ids: list[tuple[int, int]] = [(int(a), int(b)) for a, b in pairs.geoms[close].tolist()]
+        required: list[float] = (0.5 * np.minimum(pairs.distances[close], p.safety_distance)).tolist()
+        if self._reach_m < threshold:  # a long step: unmeasured pairs may matter too
+            known = {(int(a), int(b)) for a, b in pairs.geoms.tolist()}
+            for arm in self.scene.arm_geom_ids:
+                for obstacle in self.scene.obstacle_ids.values():
+                    if (int(arm), int(obstacle)) not in known:
+                        ids.append((int(arm), int(obstacle)))
+                        required.append(0.5 * p.safety_distance)
+        if not ids:
             return dq
-        ids = pairs.geoms[near].tolist()
-        required = (0.5 * np.minimum(pairs.distances[near], p.safety_distance)).tolist()
         model, data, fromto = self.scene.model, self._data, self._fromto
-        cutoff = p.detection_distance + REACH_MARGIN_M
         t = 1.0
         for _ in range(_BACKTRACK_HALVINGS):
             data.qpos[:] = q + t * dq
             mujoco.mj_kinematics(model, data)
-            if all(mujoco.mj_geomDistance(model, data, a, b, cutoff, fromto) >= r for (a, b), r in zip(ids, required)):
+            if all(
+                mujoco.mj_geomDistance(model, data, a, b, _CHECK_CUTOFF_M, fromto) >= r
+                for (a, b), r in zip(ids, required)
+            ):
                 return t * dq
             t *= 0.5
         return np.zeros_like(dq)
