@@ -14,6 +14,7 @@ from qp_redundancy.control.controllers import SafeQpController
 from qp_redundancy.control.controllers.hard_rows import HardRows
 from qp_redundancy.control.limits import VelocityDamperLimit
 from qp_redundancy.control.pairs import lever_bound_m, measure_pairs
+from qp_redundancy.control.paths import waypoint_path
 from qp_redundancy.control.scene import Scene
 from qp_redundancy.control.state import State
 from qp_redundancy.control.trajectory import Sample
@@ -199,3 +200,16 @@ def test_report_scene_precision_clearance_and_limits() -> None:
     assert max(metrics["endpoint_errors_m"]) <= 16e-6  # every arrival at PA and PB
     assert metrics["min_clearance_m"] >= 0.055  # issue's target is 0.06 m; see README
     assert metrics["periods_completed"] == 10
+
+
+def test_waypoint_path_is_previewed_without_a_posture_map() -> None:
+    """On a path that is not a line the controller reads the path ahead (no map: it is
+    tabulated along a segment only) and keeps every limit, with no solver event."""
+    trajectory = waypoint_path([[0.617, -0.15, 0.199], [0.617, 0.15, 0.199], [0.55, 0.0, 0.3]], 1.0, 0.2, 1, True)
+    controller = SafeQpController(DT)
+    log = run_controller(controller, trajectory=trajectory)
+    assert controller.posture_map is None
+    assert_limits_hold_every_tick(log)
+    error, clearance = tick_series(log)
+    assert not log.events and clearance.min() > 0.0
+    assert error[int(round(1.0 / DT)) :].max() <= 20e-6  # after the approach from the start pose

@@ -13,9 +13,9 @@ from ..registry import Registry
 from ..state import Event
 
 if TYPE_CHECKING:
+    from ..paths import Trajectory
     from ..scene import Scene
     from ..state import Reference, State
-    from ..trajectory import LineTrajectory
 
 P = TypeVar("P")
 
@@ -66,7 +66,7 @@ class Controller(abc.ABC, Generic[P]):
     def check_scene(cls, params: P, scene: Scene, dt: float, source: str, key: str) -> None:
         """Raise ConfigError if ``scene`` or ``dt`` cannot serve ``params``; default: nothing."""
 
-    def attach_trajectory(self, trajectory: LineTrajectory | None) -> None:
+    def attach_trajectory(self, trajectory: Trajectory | None) -> None:
         """The reference the next run will follow, handed over before :meth:`reset` by
         whoever runs the loop (``None``: not known in advance). The reference is a plan known
         before the run, so a controller may preview it (read ``trajectory(t)`` for t ahead of

@@ -19,13 +19,14 @@ from ..kinematics import Kinematics
 from ..limits import JointBoxLimit, VelocityDamperLimit
 from ..pairs import REACH_MARGIN_M, PairSet, closest_distance, lever_bound_m, measure_pairs
 from ..params import Ge, Gt, Le, join
+from ..trajectory import LineTrajectory
 from .base import Controller, register_controller
 from .hard_rows import HardRows, RowSolver, inverse_3x3
 
 if TYPE_CHECKING:
+    from ..paths import Trajectory
     from ..scene import Scene
     from ..state import Reference, State
-    from ..trajectory import LineTrajectory
 
 # Exact-distance backtracking: halvings of the step tried before the step becomes zero.
 _BACKTRACK_HALVINGS = 7
@@ -156,7 +157,7 @@ class SafeQpController(Controller[SafeQpParams]):
     def __init__(self, dt: float, params: SafeQpParams | None = None, **kwargs: object):
         super().__init__(dt, params, **kwargs)
         check_rates(self.params, self.dt, "<arguments>", "")
-        self.trajectory: LineTrajectory | None = None
+        self.trajectory: Trajectory | None = None
         self._reference_table: dict[int, np.ndarray] = {}
         self.last_rows: HardRows | None = None
 
@@ -172,7 +173,7 @@ class SafeQpController(Controller[SafeQpParams]):
 
     # -- set-up ------------------------------------------------------------------------------
 
-    def attach_trajectory(self, trajectory: LineTrajectory | None) -> None:
+    def attach_trajectory(self, trajectory: Trajectory | None) -> None:
         """Keep the reference (if ``preview``) and tabulate p_d at every tick of the run."""
         self.trajectory = trajectory if self.params.preview else None
         self._reference_table = {}
@@ -210,7 +211,8 @@ class SafeQpController(Controller[SafeQpParams]):
         self._lever_m = lever_bound_m(scene)
         self.posture_map: ClearancePostureMap | None = None
         self._posture_table: dict[int, np.ndarray] = {}
-        if p.posture_map and self.trajectory is not None and scene.obstacle_ids:
+        # The map is tabulated along a segment: it serves line trajectories only.
+        if p.posture_map and isinstance(self.trajectory, LineTrajectory) and scene.obstacle_ids:
             self.posture_map = ClearancePostureMap.build(
                 scene, self.trajectory.pa, self.trajectory.pb, q0, p.posture_map_points, p.posture_map_smoothness
             )
