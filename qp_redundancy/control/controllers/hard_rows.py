@@ -96,6 +96,16 @@ class RowSolver:
         self._sense: dict[int, np.ndarray] = {}
 
     def solve(self, H: np.ndarray, f: np.ndarray, rows: HardRows) -> RowSolution:
+        """Minimise 1/2 dq'H dq + f'dq under ``rows``.
+
+        Args:
+            H: the cost's Hessian (nv x nv, positive definite; m^2/rad^2 for tracking rows).
+            f: the linear term (nv).
+            rows: this tick's hard rows.
+
+        Returns:
+            The command (rad) meeting every row, and which path found it.
+        """
         dq = self._daqp(H, f, rows)
         if dq is not None:
             return RowSolution(dq, "qp")

@@ -99,7 +99,18 @@ class SafeQpParams:
 
 
 def check_rates(params: SafeQpParams, dt: float, source: str, key: str) -> None:
-    """Raise ConfigError unless k dt <= 1 and k_d dt <= 1 and d_i > d_s."""
+    """Check the parameters against the control period.
+
+    Args:
+        params: the parameters.
+        dt: the control period (s).
+        source: the file named in errors.
+        key: the controller's dotted key.
+
+    Raises:
+        ConfigError: k dt > 1 or k_d dt > 1 (the step would overshoot in one tick), or
+            d_i <= d_s (no pair could be detected before it is inside the margin).
+    """
     if params.gain * dt > 1.0 + _RATE_TOLERANCE:
         raise ConfigError(source, join(key, "gain"), f"expected gain * dt <= 1 (dt = {dt:g} s), got {params.gain!r}")
     if params.damper_gain * dt > 1.0 + _RATE_TOLERANCE:
