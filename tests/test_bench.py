@@ -47,7 +47,7 @@ def test_bench_command_prints_and_writes_every_figure(tmp_path, capsys) -> None:
     figures = json.loads(out.read_text())
     qp = {"weighted_qp", "hierarchical_qp", "safety_first_qp"}
     assert set(figures["controllers"]) == (
-        {"pinv_midpoint", "pinv_obstacle", "mink_ik"} | qp | {f"{n}_daqp_exact" for n in qp}
+        {"pinv_midpoint", "pinv_obstacle", "mink_ik", "safe_qp"} | qp | {f"{n}_daqp_exact" for n in qp}
     )
     for name, row in figures["controllers"].items():
         assert row["median_us"] > 0 and row["p99_us"] >= row["median_us"]
