@@ -15,11 +15,19 @@ from typing import Any
 
 from ._version import __version__
 from .cli_help import DESCRIPTION, EXAMPLES, controller_defaults_yaml, experiments_listing, subcommand
+from .cli_support import (
+    EXIT_BAD_INPUT,
+    EXIT_ENVIRONMENT,
+    EXIT_POINTS_FAILED,
+    budget_options,
+    caused_by_interrupt,
+    command_signals,
+    interrupted,
+    non_negative_time,
+    positive,
+)
 from .errors import ConfigError, InputError, QpRedundancyError
 from .harness.config import builtin_experiments, find_config, load_experiment
-
-EXIT_BAD_INPUT = 2
-EXIT_ENVIRONMENT = 1
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -43,6 +51,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>/)")
     _verbosity_options(run)
+    budget_options(run)
     run.add_argument("--render", action="store_true", help="also write replay.mp4 into the results")
     render = subcommand(commands, "render", "write a video (or a frame) of a recorded run")
     render.add_argument("results", type=Path, help="a folder written by run")
@@ -50,12 +59,18 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--out", type=Path, default=None, help="output file (default RESULTS/replay.mp4)")
     render.add_argument("--gif", action="store_true", help="a GIF instead of an MP4")
     render.add_argument("--side-by-side", action="store_true", help="controllers side by side, not one after another")
-    render.add_argument("--seconds", type=float, default=None, help="only the first SECONDS of each run")
-    render.add_argument("--frame", type=float, default=None, metavar="T", help="a PNG of the instant T (s) instead")
+    render.add_argument(
+        "--seconds", type=positive(float, "seconds"), default=None, help="only the first SECONDS of each run"
+    )
+    render.add_argument(
+        "--frame", type=non_negative_time, default=None, metavar="T", help="a PNG of the instant T (s) instead"
+    )
     replay = subcommand(commands, "replay", "play a recorded run in MuJoCo's viewer (needs a display)")
     replay.add_argument("results", type=Path, help="a folder written by run")
     replay.add_argument("--controller", default=None, help="only this controller (default: each in turn)")
-    replay.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time (default 1)")
+    replay.add_argument(
+        "--speed", type=positive(float, "speed"), default=1.0, help="playback speed, 1 = real time (default 1)"
+    )
     sweep = subcommand(commands, "sweep", "run a parameter sweep over a base experiment")
     sweep.add_argument("config", type=Path, help="sweep YAML, or the name of a shipped sweep")
     sweep.add_argument(
@@ -70,6 +85,7 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
     sweep.add_argument("--force", action="store_true", help="recompute points already in the cache")
     _engine_arguments(sweep)
+    budget_options(sweep)
     benchmark = subcommand(commands, "benchmark", "run every controller of a base experiment on random scenes")
     benchmark.add_argument("config", type=Path, help="benchmark suite YAML, or the name of a shipped one")
     benchmark.add_argument(
@@ -88,7 +104,9 @@ def _parser() -> argparse.ArgumentParser:
     report.add_argument("results", type=Path, help="a folder written by run, sweep or benchmark")
     bench = subcommand(commands, "bench", "time the controllers of an experiment (default: the comparison)")
     bench.add_argument("config", type=Path, nargs="?", default=Path("compare"), help="experiment YAML or name")
-    bench.add_argument("--ticks", type=int, default=None, help="ticks to time (default: the whole run)")
+    bench.add_argument(
+        "--ticks", type=positive(int, "ticks"), default=None, help="ticks to time (default: the whole run)"
+    )
     bench.add_argument("--json", type=Path, default=None, help="also write every figure to this JSON file")
     bench.add_argument(
         "--skip-memory", action="store_true", help="do not run long_horizon.yaml for its peak memory (minutes)"
@@ -136,20 +154,23 @@ def _defaults(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from .harness.budget import check_budget
     from .harness.progress import Progress
+    from .harness.results.folders import check_output_folder
     from .harness.runner import default_out_dir, run_experiment, save_result
 
     experiment = load_experiment(args.config, args.overrides)
+    out_dir = check_output_folder(args.out or default_out_dir(experiment))
+    check_budget(experiment, args.max_ticks, args.max_memory_gb)
     if args.render:
         from .control.scene import Scene
         from .harness.render import check_rendering
 
         check_rendering(Scene.load(experiment.scene_path))
-    out_dir = args.out or default_out_dir(experiment)
     result = run_experiment(experiment, Progress(enabled=not args.quiet))
     if not result.metrics:
         print("interrupted before any controller finished; nothing written", file=sys.stderr)
-        return 130
+        return interrupted()
     replaced = _replaced(out_dir)
     if not args.quiet:  # a long run's CSV and plots take a while
         print(f"writing results to {out_dir}/ ...", file=sys.stderr, flush=True)
@@ -165,7 +186,7 @@ def _run(args: argparse.Namespace) -> int:
         except RenderError as exc:
             print(f"no video: {exc}", file=sys.stderr)
             return 1
-    return 130 if result.interrupted else 0
+    return interrupted() if result.interrupted else 0
 
 
 def _replaced(out_dir: Path) -> str | None:
@@ -197,14 +218,16 @@ def _print_run(
 
 def _render(args: argparse.Namespace) -> int:
     from .harness.progress import Progress
-    from .harness.render import render_frame, render_video
+    from .harness.render import check_render_out, render_frame, render_video
 
+    kind = "png" if args.frame is not None else "gif" if args.gif else "mp4"
+    out = check_render_out(args.out, args.results, kind)
     if args.frame is not None:
-        out = render_frame(args.results, args.out or args.results / "frame.png", args.frame, args.controller)
+        out = render_frame(args.results, out, args.frame, args.controller)
     else:
         out = render_video(
             args.results,
-            args.out,
+            out,
             args.controller,
             args.gif,
             args.side_by_side,
@@ -223,13 +246,18 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
+    from .harness.budget import check_budget
     from .harness.progress import JobProgress, Progress
+    from .harness.results.folders import check_output_folder, open_results_folder
     from .harness.sweep import load_sweep, run_sweep, write_sweep_results
 
     _check_workers(args)
     sweep = load_sweep(find_config(args.config), args.overrides)
-    out_dir = args.out or Path("results") / sweep.name
+    out_dir = check_output_folder(args.out or Path("results") / sweep.name)
+    for point in sweep.points:
+        check_budget(point.experiment, args.max_ticks, args.max_memory_gb)
     replaced = _replaced(out_dir)  # the cached points are kept and reused; the tables are rewritten
+    open_results_folder(out_dir)
     outcome = run_sweep(
         sweep,
         out_dir,
@@ -243,7 +271,14 @@ def _sweep(args: argparse.Namespace) -> int:
     print(markdown)
     tables = f", replacing the tables and plots of the {replaced}" if replaced else ""
     print(f"results written to {out_dir}/{tables}", file=sys.stderr)
-    return 130 if outcome.interrupted else 0
+    if outcome.interrupted:
+        return interrupted()
+    if outcome.errors:
+        print(
+            f"{len(outcome.errors)} point(s) failed (see sweep.md); exit status {EXIT_POINTS_FAILED}", file=sys.stderr
+        )
+        return EXIT_POINTS_FAILED
+    return 0
 
 
 def _benchmark(args: argparse.Namespace) -> int:
@@ -251,11 +286,12 @@ def _benchmark(args: argparse.Namespace) -> int:
 
     from .harness.benchmark import load_suite, run_benchmark, write_benchmark_results
     from .harness.progress import JobProgress, Progress
+    from .harness.results.folders import open_results_folder
 
     _check_workers(args)
     started = time.perf_counter()
     suite = load_suite(find_config(args.config), args.overrides)
-    out_dir = args.out or Path("results") / suite.name
+    out_dir = open_results_folder(args.out or Path("results") / suite.name)
     outcome = run_benchmark(
         suite,
         out_dir,
@@ -269,7 +305,7 @@ def _benchmark(args: argparse.Namespace) -> int:
     markdown = write_benchmark_results(outcome, out_dir, wall_time_s)
     print(markdown)
     print(f"results written to {out_dir}/ (wall time {wall_time_s:.0f} s)", file=sys.stderr)
-    return 130 if outcome.interrupted else 0
+    return interrupted() if outcome.interrupted else 0
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -281,24 +317,38 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    import json
-
     from .harness.bench import format_benchmark, run_benchmark
     from .harness.results import write_atomic
+    from .harness.results.files import json_text
 
-    if args.ticks is not None and args.ticks < 1:
-        raise ConfigError("--ticks", "--ticks", f"expected a positive number of ticks, got {args.ticks}")
+    if args.json is not None and (args.json.suffix != ".json" or args.json.is_dir()):
+        raise ConfigError("--json", "--json", f"expected the name of a .json file, got {str(args.json)!r}")
     result = run_benchmark(args.config, args.ticks, memory=not args.skip_memory)
     print(format_benchmark(result))
     if args.json:
-        write_atomic(args.json, json.dumps(result, indent=2))
+        write_atomic(args.json, json_text(result))
         print(f"figures written to {args.json}", file=sys.stderr)
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status (see :mod:`.cli_support`)."""
+    with command_signals():
+        try:
+            return _main(argv)
+        except KeyboardInterrupt:  # e.g. during start-up, before a command could handle it
+            print("interrupted", file=sys.stderr)
+            return interrupted()
+
+
+def _main(argv: list[str] | None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = _parser().parse_args(argv)
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exc:  # a bad option (argparse printed why): a status, not an exit
+        if exc.code in (0, None):  # --help, --version
+            raise
+        return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
     args.argv = argv  # recorded with the results (report.md: the command line)
     quiet, verbose = getattr(args, "quiet", False), getattr(args, "verbose", False)
     level = logging.ERROR if quiet else logging.INFO if verbose else logging.WARNING
@@ -324,11 +374,17 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_ENVIRONMENT
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 130
+        return interrupted()
     except Exception as exc:  # a bug, not bad input: one line, unless asked for the trace
+        if caused_by_interrupt(exc):
+            print("interrupted", file=sys.stderr)
+            return interrupted()
         if os.environ.get("QP_REDUNDANCY_DEBUG"):
             raise
-        print(f"internal error: {type(exc).__name__}: {exc} (set QP_REDUNDANCY_DEBUG=1 for the trace)", file=sys.stderr)
+        text = " ".join(str(exc).split())[:200]
+        print(
+            f"internal error: {type(exc).__name__}: {text} (set QP_REDUNDANCY_DEBUG=1 for the trace)", file=sys.stderr
+        )
         return 1
 
 

@@ -14,8 +14,22 @@ class QpRedundancyError(Exception):
     """Base class of every error this package raises on purpose."""
 
 
+# An error line quotes at most this many characters of any one value it embeds.
+MAX_MESSAGE_CHARS = 400
+
+
+def one_line(text: object, limit: int = MAX_MESSAGE_CHARS) -> str:
+    """``text`` on one line (whitespace runs as one space), cut to ``limit`` characters."""
+    line = " ".join(str(text).split())
+    return line if len(line) <= limit else line[: limit - 5] + " ..."
+
+
 class InputError(QpRedundancyError, ValueError):
-    """Bad input supplied by the user; the message is one line."""
+    """Bad input supplied by the user; the message is one line of bounded length, however
+    large the value it quotes."""
+
+    def __init__(self, message: object = ""):
+        super().__init__(one_line(message))
 
 
 class ConfigError(InputError):
@@ -31,9 +45,15 @@ class ConfigError(InputError):
     """
 
     def __init__(self, source: str, key: str, expected: str):
-        expected = " ".join(str(expected).split())  # one line, whatever the cause said
+        # One line, whatever the cause said, and bounded: a 10 MB value is quoted in part.
+        source, key = one_line(source, 200), one_line(key, 200)
+        expected = one_line(expected, MAX_MESSAGE_CHARS)
         self.source, self.key, self.expected = source, key, expected
         super().__init__(f"{source}: {key or '<top level>'}: {expected}")
+
+    def __reduce__(self) -> tuple[type[ConfigError], tuple[str, str, str]]:
+        # Rebuilt from its parts when it crosses to another process (a sweep's workers).
+        return (type(self), (self.source, self.key, self.expected))
 
 
 class SceneError(InputError):

@@ -167,7 +167,7 @@ def test_unknown_osqp_setting_is_a_config_error(tmp_path, capsys) -> None:
     assert "controllers.qp.solver_settings: unknown OSQP setting 'type'" in capsys.readouterr().err
     path = write(tmp_path, with_("controllers.qp.solver_settings", {"eps_abs": "tiny"}))
     assert main(["run", str(path)]) == 2
-    assert "must be a non-negative number" in capsys.readouterr().err
+    assert "must be a number" in capsys.readouterr().err
 
 
 def test_a_dynamic_run_with_dt_off_the_timestep_is_refused_at_load(tmp_path) -> None:

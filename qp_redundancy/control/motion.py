@@ -80,6 +80,7 @@ def build_motion(spec: Any, start: np.ndarray) -> Motion:
         return ConstantVelocity(start, np.asarray(spec.velocity, dtype=np.float64))
     if kind == "sinusoid":
         axis = np.asarray(spec.axis, dtype=np.float64)
+        axis = axis / np.abs(axis).max()  # first to the order of 1: |(1e-200, 0, 0)| would underflow to 0
         return Sinusoid(start, axis / float(np.linalg.norm(axis)), spec.amplitude, spec.frequency, spec.phase)
     if kind == "waypoints":
         return Waypoints(np.asarray(spec.times, dtype=np.float64), np.asarray(spec.points, dtype=np.float64))

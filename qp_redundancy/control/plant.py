@@ -3,12 +3,30 @@
 from __future__ import annotations
 
 import abc
+import math
 
 import mujoco
 import numpy as np
 
+from ..errors import ConfigError
 from .scene import Scene
 from .state import Event
+
+# dt must be a whole number of physics steps to this relative precision.
+SUBSTEP_TOLERANCE = 1e-9
+
+
+def substeps(dt: float, timestep: float) -> int:
+    """The number of physics steps of ``timestep`` (s) in one control tick ``dt`` (s).
+
+    Raises:
+        ValueError: dt is not a whole multiple (at least one) of the timestep.
+    """
+    steps = dt / timestep
+    count = round(steps) if math.isfinite(steps) else 0
+    if count < 1 or abs(steps - count) > SUBSTEP_TOLERANCE * max(1.0, steps):
+        raise ValueError(f"expected dt a whole multiple of the scene's timestep {timestep} s, got {dt}")
+    return int(count)
 
 
 class Plant(abc.ABC):
@@ -73,13 +91,18 @@ class DynamicPlant(Plant):
         self.data.qpos[:] = q0
         nv = scene.nv
         if model.nu < nv:
-            raise ValueError(f"dynamic simulation needs a position actuator per joint; the scene has {model.nu}")
+            raise ConfigError(
+                "<arguments>",
+                "plant",
+                f"dynamic simulation needs a position actuator per joint; the scene has {model.nu}",
+            )
         self._velocity_servos = model.nu >= 2 * nv  # then actuators nv..2nv-1 take qdot
         self.data.ctrl[:nv] = q0
         mujoco.mj_forward(model, self.data)
-        self.substeps = max(1, int(round(dt / model.opt.timestep)))
-        if abs(self.substeps * model.opt.timestep - dt) > 1e-9:
-            raise ValueError(f"dt = {dt} s is not a multiple of the scene's timestep {model.opt.timestep} s")
+        try:
+            self.substeps = substeps(dt, model.opt.timestep)
+        except ValueError as exc:
+            raise ConfigError("<arguments>", "dt", str(exc)) from None
         self.target = np.array(q0, dtype=float)
         self._arm = set(int(g) for g in scene.arm_geom_ids)
         self._obstacles = {int(g): name for name, g in scene.obstacle_ids.items()}

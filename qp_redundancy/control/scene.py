@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -10,7 +11,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..errors import SceneError
+from ..errors import ConfigError, SceneError
 from .robot import (
     ObstacleSpec,
     RobotSpec,
@@ -24,6 +25,28 @@ from .robot import (
     robot_joints,
     start_pose,
 )
+
+
+def joint_limits(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) joint limits (rad or m): the joint's ``range`` where it is limited,
+    -inf and +inf where it is not (MuJoCo stores [0, 0] for a joint without a range)."""
+    limited = model.jnt_limited.astype(bool)
+    lower = np.where(limited, model.jnt_range[:, 0], -np.inf)
+    upper = np.where(limited, model.jnt_range[:, 1], np.inf)
+    return lower, upper
+
+
+def check_joint_types(model: mujoco.MjModel) -> None:
+    """Raise SceneError for a joint other than a hinge or a slide (a free or ball joint makes
+    positions and velocities of different sizes, which no controller here handles)."""
+    movable = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    for j in range(model.njnt):
+        if int(model.jnt_type[j]) not in movable:
+            kind = mujoco.mjtJoint(int(model.jnt_type[j])).name.removeprefix("mjJNT_").lower()
+            raise SceneError(
+                f"joint '{model.joint(j).name or j}' is a {kind} joint; only hinge and slide joints are supported "
+                "(obstacles are geoms of the worldbody, not free bodies)"
+            )
 
 
 @dataclass
@@ -85,7 +108,9 @@ class Scene:
         end_effector = robot.end_effector if robot is not None else None
         shaped = {n: o for n, o in obstacles.items() if o.shape is not None}
         try:
-            if shaped or (end_effector is not None and end_effector.body is not None):
+            if path.suffix == ".mjb":  # a compiled model, as a results folder keeps it
+                model = mujoco.MjModel.from_binary_path(str(path))
+            elif shaped or (end_effector is not None and end_effector.body is not None):
                 spec = mujoco.MjSpec.from_file(str(path))
                 if end_effector is not None and end_effector.body is not None:
                     add_end_effector_site(spec, end_effector)
@@ -125,6 +150,7 @@ class Scene:
         robot = robot or RobotSpec(model=str(path))
         declared = declarations(model)
         try:
+            check_joint_types(model)
             joints = robot_joints(model, robot.joints)
             arm = np.array(collision_geoms(model, robot.collision_geoms, joints, declared), dtype=int)
             found = declared_obstacles(model, declared)
@@ -186,39 +212,64 @@ class Scene:
 
     @property
     def joint_lower(self) -> np.ndarray:
-        return self.model.jnt_range[:, 0].copy()
+        """Lower joint limits (rad); -inf for a joint without a range."""
+        return joint_limits(self.model)[0]
 
     @property
     def joint_upper(self) -> np.ndarray:
-        return self.model.jnt_range[:, 1].copy()
+        """Upper joint limits (rad); +inf for a joint without a range."""
+        return joint_limits(self.model)[1]
+
+    def obstacle_id(self, name: str) -> int:
+        """The geom id of obstacle ``name``.
+
+        Raises:
+            ConfigError: no obstacle of that name (the closest one suggested).
+        """
+        try:
+            return self.obstacle_ids[name]
+        except (KeyError, TypeError):
+            close = difflib.get_close_matches(str(name), list(self.obstacle_ids), n=1)
+            hint = f"did you mean '{close[0]}'?" if close else f"scene has: {', '.join(self.obstacle_ids) or 'none'}"
+            raise ConfigError("<arguments>", f"obstacles.{name}", f"no obstacle of that name; {hint}") from None
 
     def obstacle_position(self, name: str) -> np.ndarray:
-        return self.model.geom_pos[self.obstacle_ids[name]].copy()
+        return self.model.geom_pos[self.obstacle_id(name)].copy()
 
     def move_obstacle(self, name: str, pos: ArrayLike | None = None, radius: float | None = None) -> None:
         """Place obstacle ``name`` at ``pos`` (world frame) and/or give it a new ``radius``.
 
         The geom's bounding sphere and box are updated too, so broad-phase culling stays exact.
         """
-        gid = self.obstacle_ids[name]
+        gid = self.obstacle_id(name)
+        if pos is not None:
+            pos = np.asarray(pos, dtype=float)
+            if pos.shape != (3,) or not np.isfinite(pos).all():
+                raise ConfigError("<arguments>", f"obstacles.{name}.pos", f"expected 3 finite coordinates, got {pos}")
+        if radius is not None and not (np.isfinite(radius) and radius > 0):
+            raise ConfigError("<arguments>", f"obstacles.{name}.radius", f"expected a finite radius > 0, got {radius}")
+        kind = int(self.model.geom_type[gid])
+        resizable = {
+            int(g)
+            for g in (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_SPHERE)
+        }
+        if radius is not None and kind not in resizable:
+            raise SceneError(f"obstacle '{name}': only cylinders, capsules and spheres can be given a radius")
         self.version += 1
         if pos is not None:
-            self.model.geom_pos[gid] = np.asarray(pos, dtype=float)
+            self.model.geom_pos[gid] = pos
         if radius is not None:
             self.model.geom_size[gid, 0] = float(radius)
             size = self.model.geom_size[gid]
-            kind = self.model.geom_type[gid]
             if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
                 self.model.geom_rbound[gid] = float(np.hypot(size[0], size[1]))
                 self.model.geom_aabb[gid, 3:] = (size[0], size[0], size[1])
             elif kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
                 self.model.geom_rbound[gid] = float(size[0] + size[1])
                 self.model.geom_aabb[gid, 3:] = (size[0], size[0], size[0] + size[1])
-            elif kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+            else:
                 self.model.geom_rbound[gid] = float(size[0])
                 self.model.geom_aabb[gid, 3:] = size[0]
-            else:
-                raise SceneError(f"obstacle '{name}': only cylinders, capsules and spheres can be resized")
 
     def apply_obstacles(self, overrides: Mapping[str, Mapping[str, object]]) -> None:
         """Apply ``{name: {"pos": [...], "radius": r}}`` overrides from a config."""

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
-from ..errors import InputError
+from ..errors import ConfigError
 from .controllers.base import Controller
 from .kinematics import arm_obstacle_distances
 from .motion import Motion
@@ -105,7 +106,8 @@ def simulate(
     positions, joint-limit margins, the command and the controller's own compute time. A
     command that is not finite is replaced by zero velocity, a state that is not finite by the
     last finite one; each is reported and neither reaches the plant. Ctrl-C ends the run
-    early with the ticks done (``interrupted``).
+    early with the ticks done (``interrupted``). MuJoCo's warnings become ``mujoco_warning``
+    events (never a MUJOCO_LOG.TXT in the working folder).
 
     ``on_progress(done, total)``, if given, is called with the ticks done and the run's total
     before the first tick, every ``progress_every`` ticks and after the last one (for a
@@ -128,18 +130,57 @@ def simulate(
         The per-tick log, with every event of the controller and the plant.
 
     Raises:
-        InputError: ``q0`` of the wrong size or not finite.
+        ConfigError: q0 not finite or of the wrong size, dt unlike the controller's, an
+            unknown plant, or a scene the dynamic plant cannot drive.
     """
     q = (scene.q0 if q0 is None else np.asarray(q0, dtype=float)).copy()
     if q.shape != (scene.nv,) or not np.isfinite(q).all():
-        raise InputError(f"q0 must hold {scene.nv} finite joint positions, got {q}")
+        raise ConfigError("<arguments>", "q0", f"expected {scene.nv} finite joint positions, got {q}")
+    if not (np.isfinite(dt) and dt > 0) or abs(controller.dt - dt) > 1e-12 * dt:
+        raise ConfigError("<arguments>", "dt", f"expected the controller's own dt = {controller.dt} s, got {dt}")
+    if plant not in PLANTS:
+        raise ConfigError("<arguments>", "plant", f"expected one of {', '.join(PLANTS)}, got {plant!r}")
     motions = motions or {}
     for name, motion in motions.items():
         scene.move_obstacle(name, motion.position(0.0))
         scene.obstacle_velocities[name] = motion.velocity(0.0)
+    with mujoco_warnings() as warnings:
+        return _run_loop(
+            scene, controller, trajectory, dt, q, velocity_limit, motions, plant, warnings, on_progress, progress_every
+        )
+
+
+@contextmanager
+def mujoco_warnings() -> Iterator[list[str]]:
+    """MuJoCo's warnings during the block, collected into a list instead of printed and
+    appended to MUJOCO_LOG.TXT in the working folder (the previous handler is restored)."""
+    collected: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda message: collected.append(" ".join(str(message).split())))
+    try:
+        yield collected
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
+def _run_loop(
+    scene: Scene,
+    controller: Controller,
+    trajectory: Trajectory,
+    dt: float,
+    q: np.ndarray,
+    velocity_limit: float | np.ndarray,
+    motions: dict[str, Motion],
+    plant: str,
+    warnings: list[str],
+    on_progress: Callable[[int, int], None] | None,
+    progress_every: int,
+) -> RunLog:
+    """The loop of :func:`simulate` (arguments checked); MuJoCo's warnings become events."""
     system = PLANTS[plant](scene, q, dt)
     controller.attach_trajectory(trajectory)
     controller.reset(scene, q.copy())
+    reported = 0
     ticks = int(round(trajectory.duration / dt)) + 1
     nv, n_arm, n_obs = scene.nv, len(scene.arm_geom_ids), len(scene.obstacle_ids)
     log = RunLog(
@@ -171,7 +212,11 @@ def simulate(
                 on_progress(tick, ticks)
             t = tick * dt
             for name, motion in motions.items():
-                scene.move_obstacle(name, motion.position(t))
+                position = motion.position(t)
+                if not np.isfinite(position).all():  # the harness refuses such laws at load
+                    controller.events.append(Event(tick, t, "numerical_fault", f"{name}: non-finite position held"))
+                    continue
+                scene.move_obstacle(name, position)
                 scene.obstacle_velocities[name] = motion.velocity(t)
             q = system.q
             if not np.isfinite(q).all():
@@ -200,6 +245,9 @@ def simulate(
             log.limit_margin[tick] = np.minimum(q - lower, upper - q)
             log.compute_us[tick] = elapsed / 1e3
             system.apply(qdot, tick)
+            for message in warnings[reported:]:
+                system.events.append(Event(tick, t, "mujoco_warning", message))
+            reported = len(warnings)
         tick = ticks
     except KeyboardInterrupt:
         log.interrupted = True

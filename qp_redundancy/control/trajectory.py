@@ -2,10 +2,32 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
+
+from ..errors import ConfigError
+
+# Farthest a point of the line (or an obstacle) may be from the origin (m): beyond any arm's
+# reach, and far inside the range where differences of coordinates stay exact enough.
+MAX_COORDINATE_M = 1e3
+# Shortest blend (s): below it the quintic's boundary system is numerically singular.
+MIN_BLEND_S = 1e-6
+
+
+def _point(name: str, value: ArrayLike) -> np.ndarray:
+    try:
+        point = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        point = np.empty(0)
+    if point.shape != (3,) or not np.isfinite(point).all() or np.abs(point).max() > MAX_COORDINATE_M:
+        shown = point.tolist() if point.size else value
+        raise ConfigError(
+            "<arguments>", name, f"expected 3 finite coordinates within {MAX_COORDINATE_M:g} m, got {shown!r}"
+        )
+    return point
 
 
 @dataclass(frozen=True)
@@ -60,6 +82,16 @@ class LegProfile:
     blend_coefficients: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.leg_time, (int, float)) and math.isfinite(self.leg_time) and self.leg_time > 0):
+            raise ConfigError("<arguments>", "leg_time", f"expected a finite time > 0 s, got {self.leg_time!r}")
+        if not (isinstance(self.blend, (int, float)) and 0 < self.blend <= 0.5):
+            raise ConfigError("<arguments>", "blend", f"expected a fraction in (0, 0.5], got {self.blend!r}")
+        if self.blend * self.leg_time < MIN_BLEND_S:
+            raise ConfigError(
+                "<arguments>",
+                "blend",
+                f"expected blend * leg_time >= {MIN_BLEND_S:g} s, got {self.blend * self.leg_time!r}",
+            )
         blend_time = self.blend * self.leg_time
         speed = 1.0 / (self.leg_time - blend_time)
         coeffs = quintic_coefficients(blend_time, 0.0, 0.0, 0.0, speed * blend_time / 2, speed, 0.0)
@@ -111,9 +143,11 @@ class LineTrajectory:
     profile: LegProfile = field(init=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "pa", np.asarray(self.pa, dtype=float))
-        object.__setattr__(self, "pb", np.asarray(self.pb, dtype=float))
-        start = (self.pa + self.pb) / 2 if self.start is None else np.asarray(self.start, float)
+        object.__setattr__(self, "pa", _point("pa", self.pa))
+        object.__setattr__(self, "pb", _point("pb", self.pb))
+        start = (self.pa + self.pb) / 2 if self.start is None else _point("start", self.start)
+        if isinstance(self.legs, bool) or not isinstance(self.legs, (int, np.integer)) or self.legs < 1:
+            raise ConfigError("<arguments>", "legs", f"expected a whole number of legs >= 1, got {self.legs!r}")
         object.__setattr__(self, "start", start)
         object.__setattr__(self, "profile", LegProfile(self.leg_time, self.blend))
 
@@ -127,7 +161,13 @@ class LineTrajectory:
         blend: float = 0.1,
         start: ArrayLike | None = None,
     ) -> LineTrajectory:
-        """The first leg to PB, then ``periods`` full PB -> PA -> PB cycles."""
+        """The first leg to PB, then ``periods`` full PB -> PA -> PB cycles.
+
+        Raises:
+            ConfigError: ``periods`` not a whole number >= 0, or a bad point, leg time or blend.
+        """
+        if isinstance(periods, bool) or not isinstance(periods, (int, np.integer)) or periods < 0:
+            raise ConfigError("<arguments>", "periods", f"expected a whole number of periods >= 0, got {periods!r}")
         start_point = None if start is None else np.asarray(start, dtype=float)
         return cls(
             np.asarray(pa, dtype=float), np.asarray(pb, dtype=float), leg_time, blend, 1 + 2 * periods, start_point

@@ -4,6 +4,7 @@ interactive viewer."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 from collections.abc import Sequence
@@ -14,11 +15,14 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from .. import _gl
 from ..control.scene import Scene
-from ..errors import ConfigError, RenderError, ResultsError
-from .config.experiment import experiment_from_dict
+from ..errors import ConfigError, RenderError, ResultsError, SceneError
+from .config.experiment import apply_obstacle_config, experiment_from_dict
+from .config.trajectory import first_point
 from .progress import Progress
 from .results.files import atomic_path, read_timeseries
+from .results.run_folder import SCENE_FILE
 from .runner import build_scene, build_trajectory
 
 FPS = 25
@@ -39,45 +43,110 @@ class Recording:
     obstacle_positions: dict[str, np.ndarray]
 
 
-def load_recordings(results: Path, controllers: Sequence[str] | None = None) -> tuple[Scene, list[Recording], dict]:
-    """The scene (obstacles as configured) and the recordings of a results folder."""
-    results = Path(results)
+FORMATS = {"mp4": ".mp4", "gif": ".gif", "png": ".png"}
+
+
+def check_render_out(out: Path | None, results: Path, kind: str) -> Path:
+    """The file a replay (``mp4``, ``gif``) or frame (``png``) is written to: ``out``, or
+    RESULTS/replay.mp4, replay.gif, frame.png; checked before any rendering.
+
+    Raises:
+        ResultsError: ``out`` names a folder or has another extension than the format's.
+    """
+    suffix = FORMATS[kind]
+    if out is None:
+        return Path(results) / (f"frame{suffix}" if kind == "png" else f"replay{suffix}")
+    out = Path(out)
+    if out.is_dir():
+        raise ResultsError(f"{out}: is a folder; --out expects a file name ending in {suffix}")
+    if out.suffix.lower() != suffix:
+        raise ResultsError(
+            f"{out}: --out must end in {suffix} for a {kind.upper()}, got {out.suffix or 'no extension'!r}"
+        )
+    return out
+
+
+def _read_run(results: Path) -> tuple[dict[str, Any], list[str]]:
+    """(config, controller names) of a run folder's metrics.json.
+
+    Raises:
+        ResultsError: no metrics.json, or one that is damaged or from another version.
+    """
     metrics_path = results / "metrics.json"
     if not metrics_path.is_file():
         raise ResultsError(f"{results}: no metrics.json; not a folder written by `qp-redundancy run`")
-    config = json.loads(metrics_path.read_text())["config"]
-    names = list(json.loads(metrics_path.read_text())["controllers"])
+    try:
+        document = json.loads(metrics_path.read_text())
+        config, names = document["config"], list(document["controllers"])
+        if not isinstance(config, dict) or not isinstance(config.get("trajectory"), dict) or not names:
+            raise TypeError
+    except (ValueError, KeyError, TypeError, IndexError, UnicodeDecodeError):
+        raise ResultsError(
+            f"{metrics_path}: damaged or written by another version (expected config and controllers)"
+        ) from None
+    return config, [str(n) for n in names]
+
+
+def _scene_of(results: Path, experiment: Any) -> Scene:
+    """The scene the run used: its compiled copy in the folder (scene.mjb), obstacles as
+    configured; for folders written before that copy existed, the model the configuration
+    names, as it is now."""
+    stored = results / SCENE_FILE
+    if not stored.is_file():
+        return build_scene(experiment)
+    try:
+        scene = Scene.load(stored, experiment.robot, experiment.obstacles, first_point(experiment.trajectory))
+        apply_obstacle_config(experiment, scene)
+    except (SceneError, ConfigError) as exc:
+        raise ResultsError(f"{stored}: does not fit the recorded configuration ({exc})") from None
+    return scene
+
+
+def load_recordings(results: Path, controllers: Sequence[str] | None = None) -> tuple[Scene, list[Recording], dict]:
+    """The scene (as the run had it) and the recordings of a results folder.
+
+    Raises:
+        ResultsError: the folder, its metrics.json or a time series is missing or damaged.
+    """
+    results = Path(results)
+    config, names = _read_run(results)
     if controllers:
         unknown = [c for c in controllers if c not in names]
         if unknown:
             raise ResultsError(f"{results}: no controller {', '.join(unknown)} (has: {', '.join(names)})")
         names = list(controllers)
     try:
-        experiment = experiment_from_dict(config, str(metrics_path), results)
+        experiment = experiment_from_dict(config, str(results / "metrics.json"), results)
     except ConfigError as exc:
         raise ResultsError(f"{results}: the recorded configuration no longer loads: {exc}") from None
-    scene = build_scene(experiment)
+    scene = _scene_of(results, experiment)
     config = {**config, "_path": build_trajectory(experiment, scene).polyline()}
     recordings = []
     for name in names:
-        columns = read_timeseries(results / f"timeseries_{name}.csv")
+        path = results / f"timeseries_{name}.csv"
+        columns = read_timeseries(path)
 
         def pick(keys: list[str], columns: dict[str, np.ndarray] = columns) -> np.ndarray:
             return np.column_stack([columns[k] for k in keys])
 
         distances = [k for k in columns if k.startswith("dist_")]
         joints = [k for k in columns if k.startswith("q") and k[1:].isdigit()]
-        recordings.append(
-            Recording(
-                name,
-                columns["t"],
-                pick(joints),
-                pick(["pd_x", "pd_y", "pd_z"]),
-                pick(["p_x", "p_y", "p_z"]),
-                pick(distances).min(axis=1) if distances else np.full(len(columns["t"]), np.inf),
-                {o: pick([f"pos_{o}_{a}" for a in "xyz"]) for o in scene.obstacle_ids if f"pos_{o}_x" in columns},
+        try:
+            recordings.append(
+                Recording(
+                    name,
+                    columns["t"],
+                    pick(joints),
+                    pick(["pd_x", "pd_y", "pd_z"]),
+                    pick(["p_x", "p_y", "p_z"]),
+                    pick(distances).min(axis=1) if distances else np.full(len(columns["t"]), np.inf),
+                    {o: pick([f"pos_{o}_{a}" for a in "xyz"]) for o in scene.obstacle_ids if f"pos_{o}_x" in columns},
+                )
             )
-        )
+        except (KeyError, ValueError) as exc:
+            raise ResultsError(f"{path}: lacks the columns a replay needs ({exc})") from None
+        if recordings[-1].q.shape[1] != scene.nv:
+            raise ResultsError(f"{path}: holds {recordings[-1].q.shape[1]} joints, the scene has {scene.nv}")
     return scene, recordings, config
 
 
@@ -137,12 +206,15 @@ class FrameRenderer:
     error and clearance (with obstacles)."""
 
     def __init__(self, scene: Scene, width: int, height: int, line: np.ndarray):
+        if _gl.PROBLEM is not None:
+            raise RenderError(f"cannot render: {_gl.PROBLEM}; set MUJOCO_GL=egl (the default when headless)")
         try:
             self.renderer = mujoco.Renderer(scene.model, height, width)
         except Exception as exc:  # no EGL / OSMesa / GLFW context
+            reason = " ".join(str(exc).split())[:120]
             raise RenderError(
-                f"no OpenGL backend for offscreen rendering ({type(exc).__name__}: {exc}); "
-                "set MUJOCO_GL=egl or MUJOCO_GL=osmesa"
+                f"no OpenGL backend for offscreen rendering ({type(exc).__name__}: {reason}); "
+                "set MUJOCO_GL=egl (needs libEGL, e.g. the libegl1 package)"
             ) from None
         self.scene, self.data, self.line = scene, mujoco.MjData(scene.model), line
         self.camera = _camera()
@@ -216,7 +288,9 @@ def render_video(
     import imageio.v2 as imageio
 
     painter, recordings = _painter(results, controllers, width, height, split=side_by_side)
-    out = Path(out) if out else Path(results) / ("replay.gif" if gif else "replay.mp4")
+    out = check_render_out(out, results, "gif" if gif else "mp4")
+    if max_seconds is not None and not (math.isfinite(max_seconds) and max_seconds > 0):
+        raise ConfigError("<arguments>", "max_seconds", f"expected a positive number of seconds, got {max_seconds!r}")
     fps = 12 if gif else FPS
     options = (
         {"duration": 1000.0 / fps, "loop": 0}
@@ -262,7 +336,7 @@ def _write_frames(
 
 def render_frame(
     results: Path,
-    out: Path,
+    out: Path | None,
     at: float,
     controllers: Sequence[str] | None = None,
     width: int = 480,
@@ -271,12 +345,14 @@ def render_frame(
     """A PNG of the instant ``at`` (s), the controllers side by side."""
     from PIL import Image
 
+    if not math.isfinite(at) or at < 0:
+        raise ConfigError("<arguments>", "at", f"expected a finite time >= 0 s, got {at!r}")
+    out = check_render_out(out, results, "png")
     painter, recordings = _painter(results, controllers, width, height)
     frames = []
     for recording in recordings:
         tick = int(np.clip(np.searchsorted(recording.time, at - 1e-9), 0, len(recording.time) - 1))
         frames.append(painter.frame(recording, tick, max(0, tick - TRACE_TICKS)))
-    out = Path(out)
     with atomic_path(out) as temporary:
         Image.fromarray(np.hstack(frames)).save(temporary, format="PNG")
     return out

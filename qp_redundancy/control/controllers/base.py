@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import abc
+import functools
 from typing import TYPE_CHECKING, Any, ClassVar, Generic, TypeVar
 
 import numpy as np
 
-from ...errors import ConfigError
+from ...errors import ConfigError, InputError
 from ..params import join, parse_dataclass
 from ..registry import Registry
 from ..state import Event
@@ -83,6 +84,30 @@ class Controller(abc.ABC, Generic[P]):
 
     def _report(self, state: State, kind: str, message: str) -> None:
         self.events.append(Event(state.tick, state.time, kind, message))
+
+    def __init_subclass__(cls, **kwargs: Any):
+        super().__init_subclass__(**kwargs)
+        original = cls.__dict__.get("reset")
+        if original is None or getattr(original, "_marks_reset", False):
+            return
+
+        @functools.wraps(original)
+        def reset(self: Controller[Any], scene: Scene, q0: np.ndarray) -> None:
+            original(self, scene, q0)
+            self.__dict__["_was_reset"] = True
+
+        reset._marks_reset = True  # type: ignore[attr-defined]
+        cls.reset = reset  # type: ignore[method-assign]
+
+    def __getattr__(self, name: str) -> Any:
+        # Reached only when normal lookup fails: what reset() builds, asked for before it ran.
+        if not name.startswith("__") and not self.__dict__.get("_was_reset"):
+            raise NotResetError(f"{type(self).__name__}: call reset(scene, q0) before using the controller")
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+
+class NotResetError(InputError, AttributeError):
+    """A controller was used before ``reset(scene, q0)`` prepared it."""
 
 
 CONTROLLER_TYPES: Registry[type[Controller[Any]]] = Registry("controller type", lambda cls: cls.type_name)

@@ -140,6 +140,8 @@ class QpController(Controller[Q], Generic[Q]):
         raw_tasks = body.pop("tasks", None)
         params = parse_dataclass(cls.params_type, body, source, key)
         params.tasks, params.removed_tasks = parse_tasks(raw_tasks, source, join(key, "tasks"))
+        if not params.tasks:
+            raise ConfigError(source, join(key, "tasks"), "expected at least one task (every default was removed)")
         try:
             check_backend(params.solver, params.solver_settings)
         except ConfigError as exc:
@@ -193,6 +195,8 @@ def task_residual(task: BaseTask, configuration: mink.Configuration) -> tuple[np
 def stack_residuals(tasks: list[BaseTask], configuration: mink.Configuration) -> tuple[np.ndarray, np.ndarray, float]:
     """(W, w, mu): stacked cost-weighted Jacobians and errors, so that the tasks' cost is
     ||W dq - w||^2, and their summed Levenberg-Marquardt term mu."""
+    if not tasks:  # only inequalities: the cost is the damping alone
+        return np.zeros((0, configuration.model.nv)), np.zeros(0), 0.0
     residuals = [task_residual(task, configuration) for task in tasks]
     W = np.vstack([r[0] for r in residuals])
     w = np.concatenate([r[1] for r in residuals])

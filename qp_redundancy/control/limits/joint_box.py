@@ -7,6 +7,8 @@ from typing import TYPE_CHECKING
 import mink
 import numpy as np
 
+from ..scene import joint_limits
+
 if TYPE_CHECKING:
     from ..kinematics import Kinematics
 
@@ -37,8 +39,9 @@ class JointBoxLimit(mink.Limit):
 
     def __init__(self, kinematics: Kinematics, velocity_limit: float, position_gain: float = 0.95):
         model = kinematics.model
-        self.lower = model.jnt_range[:, 0] + SOLVER_MARGIN_RAD
-        self.upper = model.jnt_range[:, 1] - SOLVER_MARGIN_RAD
+        lower, upper = joint_limits(model)  # +-inf for a joint without a range
+        self.lower = lower + SOLVER_MARGIN_RAD
+        self.upper = upper - SOLVER_MARGIN_RAD
         limits = kinematics.scene.velocity_limits
         speed = float(velocity_limit) if limits is None else np.minimum(float(velocity_limit), limits)
         self.speed = speed - SOLVER_MARGIN_RAD_S

@@ -18,6 +18,9 @@ and returns a :class:`QpSolution`; none raises on a failed solve. By name:
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import qpsolvers
 
 from ...errors import ConfigError
@@ -38,7 +41,10 @@ DIRECT_BACKENDS: dict[str, type[QpBackend]] = {
 
 def check_backend(solver: str, settings: dict[str, object]) -> None:
     """Raise ConfigError (key ``solver`` or ``solver_settings``, no source) if ``solver`` is
-    not installed or OSQP would refuse ``settings``."""
+    not installed or would refuse ``settings``: OSQP's (and daqp_exact's) by the solver's own
+    rules; any other qpsolvers backend's by a trial solve of ``min x^2, -1 <= x <= 1`` with
+    them (an unknown setting, or one that keeps the solver from that trivial answer, is
+    refused), and every number finite."""
     checks = {"osqp": osqp_.check_settings, "daqp_exact": daqp_.check_settings}
     if solver in checks:
         try:
@@ -55,6 +61,21 @@ def check_backend(solver: str, settings: dict[str, object]) -> None:
     elif solver not in qpsolvers.available_solvers:
         installed = ", ".join(sorted([*qpsolvers.available_solvers, *DIRECT_BACKENDS]))
         raise ConfigError("", "solver", f"expected an installed QP solver ({installed}), got {solver!r}")
+    else:
+        _trial_solve(solver, settings)
+
+
+def _trial_solve(solver: str, settings: dict[str, object]) -> None:
+    """A qpsolvers backend's settings: every number finite, and a trivial QP solved with them."""
+    for key, value in settings.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ConfigError("", f"solver_settings.{key}", f"expected a finite number, got {value!r}")
+    trial = QpsolversBackend(solver, **settings)
+    solution = trial.solve(np.eye(1), np.zeros(1), lb=-np.ones(1), ub=np.ones(1))
+    if not solution.found:
+        raise ConfigError(
+            "", "solver_settings", f"{solver} refuses these settings (a trial solve failed: {solution.status})"
+        )
 
 
 def make_backend(solver: str = "osqp", **settings: object) -> QpBackend:

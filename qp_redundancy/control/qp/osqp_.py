@@ -26,6 +26,7 @@ every solve whose active set is empty and has no such fallback.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -64,41 +65,92 @@ def upper_triangle_order(n: int) -> tuple[np.ndarray, np.ndarray]:
     return rows, cols
 
 
-# Settings a user may pass (numbers and booleans); others would only fail at the first solve.
-USER_SETTINGS = (
-    "verbose",
-    "warm_starting",
-    "scaling",
-    "polishing",
-    "rho",
-    "sigma",
-    "alpha",
-    "adaptive_rho",
-    "adaptive_rho_interval",
-    "adaptive_rho_fraction",
-    "adaptive_rho_tolerance",
-    "max_iter",
-    "eps_abs",
-    "eps_rel",
-    "eps_prim_inf",
-    "eps_dual_inf",
-    "scaled_termination",
-    "check_termination",
-    "time_limit",
-    "delta",
-    "polish_refine_iter",
-)
+# The settings a user may pass, with OSQP's own rules for each (osqp's validate_settings):
+# kind, then the open or closed bounds. A value OSQP would refuse at setup is refused here,
+# with its reason, before any work; every number must also be finite.
+_BOOL = ("bool", None, None)
+SETTING_RULES: dict[str, tuple[str, tuple[float, bool] | None, tuple[float, bool] | None]] = {
+    "verbose": _BOOL,
+    "warm_starting": _BOOL,
+    "polishing": _BOOL,
+    "adaptive_rho": _BOOL,
+    "scaled_termination": _BOOL,
+    "scaling": ("int", (0, True), None),
+    "rho": ("float", (0.0, False), None),
+    "sigma": ("float", (0.0, False), None),
+    "alpha": ("float", (0.0, False), (2.0, False)),
+    "adaptive_rho_interval": ("int", (0, True), None),
+    "adaptive_rho_fraction": ("float", (0.0, False), None),
+    "adaptive_rho_tolerance": ("float", (1.0, True), None),
+    "max_iter": ("int", (0, False), None),
+    "eps_abs": ("float", (0.0, True), None),
+    "eps_rel": ("float", (0.0, True), None),
+    "eps_prim_inf": ("float", (0.0, False), None),
+    "eps_dual_inf": ("float", (0.0, False), None),
+    "check_termination": ("int", (0, True), None),
+    "time_limit": ("float", (0.0, False), None),
+    "delta": ("float", (0.0, False), None),
+    "polish_refine_iter": ("int", (0, True), None),
+}
+USER_SETTINGS = tuple(SETTING_RULES)
+
+
+def _bound_text(bound: tuple[float, bool], below: bool) -> str:
+    value, closed = bound
+    return f"{'>' if below else '<'}{'=' if closed else ''} {value:g}"
 
 
 def check_settings(settings: dict[str, object]) -> None:
-    """ValueError naming the first setting OSQP would refuse."""
+    """ValueError naming the first setting OSQP would refuse (or that is not finite), and
+    the rule it breaks."""
     for key, value in settings.items():
-        if key not in USER_SETTINGS:
+        if key not in SETTING_RULES:
             raise ValueError(f"unknown OSQP setting '{key}' (known: {', '.join(USER_SETTINGS)})")
-        if isinstance(value, bool):
+        kind, lower, upper = SETTING_RULES[key]
+        if kind == "bool":
+            if not isinstance(value, bool):
+                raise ValueError(f"OSQP setting '{key}' must be true or false, got {value!r}")
             continue
-        if not isinstance(value, (int, float)) or not value >= 0:  # also refuses NaN
-            raise ValueError(f"OSQP setting '{key}' must be a non-negative number, got {value!r}")
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or (kind == "int" and not isinstance(value, int))
+        ):
+            raise ValueError(
+                f"OSQP setting '{key}' must be {'an integer' if kind == 'int' else 'a number'}, got {value!r}"
+            )
+        rules = [_bound_text(b, below) for b, below in ((lower, True), (upper, False)) if b is not None]
+        inside = math.isfinite(value)
+        if lower is not None:
+            inside = inside and (value >= lower[0] if lower[1] else value > lower[0])
+        if upper is not None:
+            inside = inside and (value <= upper[0] if upper[1] else value < upper[0])
+        if not inside:
+            raise ValueError(f"OSQP setting '{key}' must be finite and {' and '.join(rules)}, got {value!r}")
+    merged = {**DEFAULT_SETTINGS, **settings}
+    if merged.get("eps_abs") == 0 and merged.get("eps_rel") == 0:
+        raise ValueError("OSQP settings 'eps_abs' and 'eps_rel' must not both be 0")
+
+
+def _finite_data(
+    P: np.ndarray,
+    q: np.ndarray,
+    G: np.ndarray | None,
+    h: np.ndarray | None,
+    A: np.ndarray | None,
+    b: np.ndarray | None,
+    lb: np.ndarray | None,
+    ub: np.ndarray | None,
+    B: np.ndarray | None,
+) -> bool:
+    """Matrices and vectors finite; bounds may be infinite on their open side only."""
+    for matrix in (P, q, G, A, b, B):
+        if matrix is not None and not np.isfinite(matrix).all():
+            return False
+    for upper in (h, ub):
+        if upper is not None and (np.isnan(upper).any() or (upper == -np.inf).any()):
+            return False
+    return lb is None or not (np.isnan(lb).any() or (lb == np.inf).any())
 
 
 class OsqpBackend(QpBackend):
@@ -118,6 +170,26 @@ class OsqpBackend(QpBackend):
 
     def solve_problem(self, problem: QpProblem) -> QpSolution:
         P, q, G, h, A, b, lb, ub, B = problem.arrays()
+        if not _finite_data(P, q, G, h, A, b, lb, ub, B):
+            return QpSolution(None, False, "non-finite problem data")
+        try:
+            return self._solve(P, q, G, h, A, b, lb, ub, B)
+        except Exception as exc:  # OSQP refusing the data is a failed solve, never a crash
+            self._key = None  # set up afresh next time
+            return QpSolution(None, False, f"OSQP error: {type(exc).__name__}: {' '.join(str(exc).split())[:120]}")
+
+    def _solve(
+        self,
+        P: np.ndarray,
+        q: np.ndarray,
+        G: np.ndarray | None,
+        h: np.ndarray | None,
+        A: np.ndarray | None,
+        b: np.ndarray | None,
+        lb: np.ndarray | None,
+        ub: np.ndarray | None,
+        B: np.ndarray | None,
+    ) -> QpSolution:
         n = len(q)
         m_ineq = 0 if G is None else len(G)
         m_eq = 0 if A is None else len(A)

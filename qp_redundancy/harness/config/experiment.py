@@ -20,9 +20,12 @@ from typing import Annotated, Any
 from ...control.controllers import Controller, parse_controller
 from ...control.motion import build_motion
 from ...control.params import Ge, Gt, OneOf, parse_dataclass, plain
+from ...control.plant import substeps
 from ...control.robot import ObstacleSpec, RobotSpec
 from ...control.scene import Scene
 from ...errors import ConfigError, SceneError
+from ..results.folders import check_plain_name
+from .checks import MAX_CHECKED_TICKS, check_motion_values, check_path, controller_body, scene_digest
 from .overrides import apply_overrides
 from .trajectory import TrajectoryConfig, check_trajectory, first_point
 from .yaml_io import read_yaml
@@ -114,6 +117,8 @@ class Experiment:
     controllers: dict[str, ControllerConfig] = field(default_factory=dict, metadata={"parsed_by_owner": True})
     source: str = field(default="<dict>", metadata={"internal": True})
     scene_path: Path = field(default=Path(), metadata={"internal": True})
+    scene_digest: str = field(default="", metadata={"internal": True})  # of the compiled scene
+    duration_s: float = field(default=0.0, metadata={"internal": True})  # of the path, as run
 
     def resolved(self) -> dict[str, Any]:
         """The configuration as run, every default filled in, controllers with their type
@@ -184,20 +189,17 @@ def load_plugins(plugins: list[str], source: str, config_dir: Path) -> None:
 
 
 def _check_dynamic(experiment: Experiment, scene: Scene, source: str) -> None:
-    """A dynamic run needs a position servo per joint and dt a multiple of the time step."""
+    """A dynamic run needs a position servo per joint and dt a multiple of the time step
+    (the plant's own rule, :func:`~qp_redundancy.control.plant.substeps`)."""
     model = scene.model
     if model.nu < scene.nv:
         raise ConfigError(
             source, "simulation", f"dynamic simulation needs a position actuator per joint; the scene has {model.nu}"
         )
-    steps = experiment.dt / model.opt.timestep
-    if abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
-        raise ConfigError(
-            source,
-            "dt",
-            f"expected a multiple of the scene's timestep {model.opt.timestep} s for a dynamic run, "
-            f"got {experiment.dt}",
-        )
+    try:
+        substeps(experiment.dt, model.opt.timestep)
+    except ValueError as exc:
+        raise ConfigError(source, "dt", f"{exc} for a dynamic run") from None
 
 
 def experiment_from_dict(
@@ -217,6 +219,7 @@ def experiment_from_dict(
     controllers_raw = body.pop("controllers", None)
     experiment = parse_dataclass(Experiment, body, source)
     experiment.source = source
+    check_plain_name(experiment.name, source, "name")
     if not controllers_raw or not isinstance(controllers_raw, dict):
         raise ConfigError(source, "controllers", "expected a non-empty mapping of controller names to {type: ...}")
     check_trajectory(experiment.trajectory, source)
@@ -235,6 +238,10 @@ def experiment_from_dict(
         scene = load_scene(experiment)
     except SceneError as exc:
         raise ConfigError(source, model_key, str(exc)) from None
+    except ConfigError as exc:  # the path's first point, built by the library, named here
+        key = exc.key if exc.source != "<arguments>" or exc.key == "periods" else f"trajectory.{exc.key}"
+        raise ConfigError(source, key, exc.expected) from None
+    experiment.scene_digest = scene_digest(scene)
     names = list(scene.obstacle_ids)
     for name in experiment.obstacles:
         if name not in names:
@@ -243,6 +250,17 @@ def experiment_from_dict(
             raise ConfigError(
                 source, f"obstacles.{name}", f"no obstacle of that name in the scene (or give shape or geom); {hint}"
             )
+    try:  # what the run will do, done once here: a box given a radius fails now
+        apply_obstacle_config(experiment, scene)
+    except (SceneError, ConfigError) as exc:
+        where = next(
+            (f"obstacles.{n}.radius" for n, o in experiment.obstacles.items() if o.radius is not None), "obstacles"
+        )
+        raise ConfigError(source, where, str(exc)) from None
+    rough_s = (1 + 2 * float(experiment.periods)) * experiment.trajectory.leg_time
+    if rough_s / experiment.dt < MAX_CHECKED_TICKS:  # beyond, the cost budget refuses the run
+        experiment.duration_s = check_path(experiment, scene, source)
+        check_motion_values(experiment, scene, experiment.duration_s, source)
     apply_obstacle_config(experiment, scene, at_start=True)
     try:
         if check_start:
@@ -254,7 +272,8 @@ def experiment_from_dict(
     load_plugins(experiment.plugins, source, config_dir or Path.cwd())
     for name, body_ in controllers_raw.items():
         key = f"controllers.{name}"
-        cls, params = parse_controller(body_, source, key)
+        check_plain_name(name, source, key)
+        cls, params = parse_controller(controller_body(body_, experiment), source, key)
         params = cls.bind_scene(params, scene, source, key)
         cls.check_scene(params, scene, experiment.dt, source, key)
         experiment.controllers[str(name)] = ControllerConfig(cls, params)

@@ -10,7 +10,7 @@ from typing import Any
 import yaml
 
 from ...errors import ConfigError
-from .yaml_io import parse_value
+from .yaml_io import TreeError, parse_value
 
 
 def set_path(raw: dict[str, Any], path: str, value: Any, source: str) -> None:
@@ -25,6 +25,8 @@ def set_path(raw: dict[str, Any], path: str, value: Any, source: str) -> None:
             mapping.
     """
     parts = path.split(".")
+    if not all(parts):
+        raise ConfigError(source, path, "expected a dotted key with no empty part, e.g. controllers.qp.damping")
     nodes = [raw]
     for i, part in enumerate(parts):
         last = i == len(parts) - 1
@@ -32,7 +34,11 @@ def set_path(raw: dict[str, Any], path: str, value: Any, source: str) -> None:
         for node in nodes:
             braces = re.fullmatch(r"(.*)\{([^{}]*)\}(.*)", part)
             if braces:
-                keys = [f"{braces[1]}{alt}{braces[3]}" for alt in braces[2].split(",")]
+                alternatives = braces[2].split(",")
+                if not all(alternatives):
+                    where = ".".join(parts[: i + 1])
+                    raise ConfigError(source, where, "expected braces with non-empty alternatives, e.g. {red,green}")
+                keys = [f"{braces[1]}{alt}{braces[3]}" for alt in alternatives]
             elif any(c in part for c in "*?["):
                 keys = [k for k in node if fnmatch.fnmatchcase(str(k), part)]
                 if not keys:
@@ -63,5 +69,9 @@ def apply_overrides(raw: dict[str, Any], overrides: list[str], source: str) -> d
             value = parse_value(text)
         except yaml.YAMLError:
             raise ConfigError(source, path, f"--set value is not valid YAML: {text!r}") from None
+        except TreeError as exc:
+            raise ConfigError(source, path, f"--set value {exc}") from None
+        except (ValueError, OverflowError) as exc:
+            raise ConfigError(source, path, f"--set value is not valid YAML ({exc})") from None
         set_path(raw, path, value, source)
     return raw

@@ -1,4 +1,13 @@
-"""Reading YAML documents: the number syntax everyone means, one-line errors."""
+"""Reading YAML documents: the number syntax everyone means, one-line errors, and a plain
+tree of values.
+
+A document is returned as a tree: every mapping and list its own object, even where the file
+wrote an alias (``*a``) or a merge (``<<: *a``), so that changing one value (``--set``) never
+changes another; every key a string (``1`` and ``'1'`` are one key, and a document holding
+both is refused). The tree is bounded: at most :data:`MAX_NODES` values after expanding
+aliases (an "alias bomb" of a few hundred bytes would otherwise grow to gigabytes), at most
+:data:`MAX_DEPTH` levels, files of at most :data:`MAX_FILE_BYTES`.
+"""
 
 from __future__ import annotations
 
@@ -29,9 +38,59 @@ _Loader.add_implicit_resolver(
 )
 
 
+MAX_NODES = 200_000
+MAX_DEPTH = 64
+MAX_FILE_BYTES = 4_000_000
+
+
+class TreeError(ValueError):
+    """The document is not a bounded tree (too large, too deep, colliding keys)."""
+
+
+def plain_tree(value: Any) -> Any:
+    """``value`` rebuilt with no shared or recursive parts and string keys.
+
+    Raises:
+        TreeError: more than :data:`MAX_NODES` values, deeper than :data:`MAX_DEPTH`, or two
+            keys of one mapping that read the same as text.
+    """
+    count = 0
+
+    def walk(node: Any, depth: int, path: str) -> Any:
+        nonlocal count
+        count += 1
+        if count > MAX_NODES:
+            raise TreeError(f"expands to more than {MAX_NODES} values (YAML aliases?)")
+        if depth > MAX_DEPTH:
+            raise TreeError(f"nested more than {MAX_DEPTH} levels deep")
+        if isinstance(node, dict):
+            out: dict[str, Any] = {}
+            for key, child in node.items():
+                name = "null" if key is None else str(key).lower() if isinstance(key, bool) else str(key)
+                where = f"{path}.{name}" if path else name
+                if name in out:
+                    raise TreeError(f"{where}: the key appears twice (as {key!r} and as text)")
+                out[name] = walk(child, depth + 1, where)
+            return out
+        if isinstance(node, (list, tuple)):
+            return [walk(child, depth + 1, f"{path}[{i}]") for i, child in enumerate(node)]
+        return node
+
+    return walk(value, 0, "")
+
+
 def yaml_load(text: str) -> Any:
-    """The document in ``text`` (raises yaml.YAMLError)."""
-    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+    """The document in ``text`` as a plain tree (see the module).
+
+    Raises:
+        yaml.YAMLError: not valid YAML.
+        TreeError: too large, too deep, or colliding keys.
+    """
+    try:
+        document = yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+    except RecursionError:
+        raise TreeError(f"nested more than {MAX_DEPTH} levels deep") from None
+    return plain_tree(document)
 
 
 def parse_value(text: str) -> Any:
@@ -48,11 +107,17 @@ def read_yaml(path: Path) -> Any:
     source = str(path)
     if not path.is_file():
         raise ConfigError(source, "", "file not found")
+    if path.stat().st_size > MAX_FILE_BYTES:
+        raise ConfigError(source, "", f"expected a file of at most {MAX_FILE_BYTES} bytes, got {path.stat().st_size}")
     try:
         return yaml_load(path.read_text())
+    except TreeError as exc:
+        raise ConfigError(source, "", str(exc)) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark else "YAML"
         raise ConfigError(source, "", f"not valid YAML ({where}: {getattr(exc, 'problem', exc)})") from None
     except UnicodeDecodeError:
         raise ConfigError(source, "", "not a text file") from None
+    except (ValueError, OverflowError) as exc:  # e.g. a date that does not exist
+        raise ConfigError(source, "", f"not valid YAML ({exc})") from None

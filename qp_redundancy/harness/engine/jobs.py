@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import json
+import logging
 import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -18,7 +19,9 @@ from pathlib import Path
 from typing import Any
 
 from ...errors import ConfigError
-from ..results.files import write_atomic
+from ..results.files import json_text, write_atomic
+
+log = logging.getLogger(__name__)
 
 ENGINES = ("local", "ray")
 
@@ -55,6 +58,25 @@ class JobOutcome:
 
 def cache_path(cache_dir: Path, key: str) -> Path:
     return Path(cache_dir) / f"{key}.json"
+
+
+def read_cached(path: Path, job: Job) -> tuple[Any] | None:
+    """(result,) cached at ``path`` for ``job``, or None when there is none or it cannot be
+    trusted: a file that is not JSON or lacks its parts, or whose stored configuration is
+    not the job's (metrics of another point under this name), is named in a warning and
+    recomputed."""
+    if not path.is_file():
+        return None
+    try:
+        document = json.loads(path.read_text())
+        stored, result = document["config"], document["result"]
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError):
+        log.warning("%s: damaged cache file; recomputing it", path)
+        return None
+    if stored != json.loads(json_text(job.config)):
+        log.warning("%s: cached for another configuration; recomputing it", path)
+        return None
+    return (result,)
 
 
 def single_threaded(worker: Worker, payload: Any) -> Any:
@@ -118,14 +140,11 @@ def run_jobs(
     unique = {job.key: job for job in jobs}
     pending: dict[str, Job] = {}
     for key, job in unique.items():
-        path = cache_path(cache_dir, key)
-        if not force and path.is_file():
-            try:
-                outcome.results[key] = json.loads(path.read_text())["result"]
-                outcome.cached += 1
-                continue
-            except (ValueError, KeyError):  # a damaged or older cache file: recompute it
-                pass
+        cached = None if force else read_cached(cache_path(cache_dir, key), job)
+        if cached is not None:
+            outcome.results[key] = cached[0]
+            outcome.cached += 1
+            continue
         pending[key] = job
     if progress:
         progress(outcome, len(unique))
@@ -139,7 +158,7 @@ def run_jobs(
                 outcome.errors[key] = f"{type(error).__name__}: {error}"
             else:
                 outcome.results[key] = result
-                text = json.dumps({"config": pending[key].config, "result": result}, default=str)
+                text = json_text({"config": pending[key].config, "result": result}, indent=None)
                 write_atomic(cache_path(cache_dir, key), text)
             if progress:
                 progress(outcome, len(unique))

@@ -5,42 +5,68 @@ from __future__ import annotations
 
 import csv
 import io
+import json
+import math
 import os
-import shutil
 import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from ...control.simulate import RunLog
 from ...errors import ResultsError
+from .folders import commit_folder, keep_mode
 
 
 def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename;
+    the file keeps the mode it had (a new one gets the umask's)."""
     path = Path(path)
+    if path.is_dir():
+        raise ResultsError(f"{path}: is a folder; expected a file name")
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
         with os.fdopen(handle, "w") as stream:
             stream.write(text)
+        keep_mode(Path(temporary), path)
         os.replace(temporary, path)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
 
 
+def finite_or_none(value: Any) -> Any:
+    """``value`` with every non-finite float (NaN, +-inf) replaced by None, at any depth."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_or_none(v) for v in value]
+    return value
+
+
+def json_text(document: Any, indent: int | None = 2) -> str:
+    """Strict JSON: a non-finite number is written as null, never as NaN or Infinity."""
+    return json.dumps(finite_or_none(document), indent=indent, allow_nan=False, default=str)
+
+
 @contextmanager
 def atomic_path(path: Path) -> Iterator[Path]:
     """A temporary path beside ``path`` to write to; renamed onto ``path`` on success, removed
-    on failure, so a reader never sees a half-written file."""
+    on failure (or Ctrl-C, SIGTERM), so a reader never sees a half-written file."""
     path = Path(path)
+    if path.is_dir():
+        raise ResultsError(f"{path}: is a folder; expected a file name")
     path.parent.mkdir(parents=True, exist_ok=True)
     temporary = path.with_name(f".{path.stem}.partial{path.suffix}")
     try:
         yield temporary
+        keep_mode(temporary, path)
         os.replace(temporary, path)
     except BaseException:
         temporary.unlink(missing_ok=True)
@@ -49,22 +75,8 @@ def atomic_path(path: Path) -> Iterator[Path]:
 
 def write_folder(out_dir: Path, fill: Callable[[Path], None]) -> None:
     """Let ``fill`` write a folder's contents into a staging folder beside ``out_dir``, then
-    swap it in whole: a reader never sees half-written results."""
-    out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    try:
-        fill(staging)
-        if out_dir.exists():
-            retired = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=out_dir.parent))
-            os.replace(out_dir, retired / "previous")
-            os.replace(staging, out_dir)
-            shutil.rmtree(retired, ignore_errors=True)
-        else:
-            os.replace(staging, out_dir)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
+    commit it in one step (see :func:`~.folders.commit_folder`)."""
+    commit_folder(out_dir, fill)
 
 
 def timeseries_header(log: RunLog) -> list[str]:

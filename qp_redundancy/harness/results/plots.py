@@ -252,6 +252,8 @@ def plot_joints(logs: dict[str, RunLog], out_dir: Path) -> Path:
     lower, upper = first.scene.joint_lower, first.scene.joint_upper
 
     def fraction(log: RunLog, i: int) -> np.ndarray:
+        if not np.isfinite(upper[i] - lower[i]):  # a joint without a range: its angle (rad)
+            return log.q[:, i]
         return (log.q[:, i] - lower[i]) / (upper[i] - lower[i])
 
     def decorate(row: list[Any], i: int, log: RunLog) -> None:
@@ -262,6 +264,9 @@ def plot_joints(logs: dict[str, RunLog], out_dir: Path) -> Path:
             low, high = middle - MIN_FRACTION_SPAN / 2, middle + MIN_FRACTION_SPAN / 2
             ax.set_ylim(low, high)
         ax.ticklabel_format(axis="y", useOffset=False)
+        if not np.isfinite(upper[i] - lower[i]):
+            ax.set_title("no range: angle in rad", fontsize=8)
+            return
         for value, label in ((0.0, "lower limit"), (1.0, "upper limit")):
             if min(abs(value - low), abs(value - high)) < 0.1 or low <= value <= high:
                 _threshold(row, value, label, "k")

@@ -110,13 +110,20 @@ def render_report(folder: Path) -> str:
     """The text of ``folder``/report.md for a run folder (metrics.json) or a sweep folder."""
     folder = Path(folder)
     if (folder / "metrics.json").is_file():
-        parts = _run_sections(folder)
+        document, read = folder / "metrics.json", _run_sections
     elif (folder / "sweep.json").is_file():
-        parts = _sweep_sections(folder)
+        document, read = folder / "sweep.json", _sweep_sections
     elif (folder / "benchmark.json").is_file():
-        parts = _benchmark_sections(folder)
+        document, read = folder / "benchmark.json", _benchmark_sections
     else:
         raise ResultsError(f"{folder}: no metrics.json, sweep.json or benchmark.json: not a results folder")
+    try:
+        parts = read(folder)
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, IndexError) as exc:
+        # Truncated, empty ({}), or written by a version with other fields.
+        raise ResultsError(
+            f"{document}: damaged or written by another version ({type(exc).__name__}: {exc}); report not written"
+        ) from None
     stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     parts += ["## Environment", "", f"Report written {stamp}.", "", *environment_lines(), ""]
     return "\n".join(parts)

@@ -1,4 +1,6 @@
-"""A run's results folder: metrics.json, per-controller CSV, plots, summary.md, report.md."""
+"""A run's results folder: metrics.json, per-controller CSV, plots, summary.md, report.md and
+scene.mjb, the compiled scene the run used (so that a replay never depends on the MJCF as it
+is now)."""
 
 from __future__ import annotations
 
@@ -7,12 +9,16 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+import mujoco
+
 from ...control.simulate import RunLog
-from .files import write_folder, write_timeseries
+from .files import json_text, write_folder, write_timeseries
 from .plots import plot_periods, plot_runs
 from .provenance import provenance
 from .report import render_report
 from .tables import per_period_csv, summary_markdown
+
+SCENE_FILE = "scene.mjb"
 
 
 def write_results(
@@ -33,7 +39,9 @@ def write_results(
         document: dict[str, Any] = {"controllers": results, "config": config, "provenance": provenance(command)}
         if partial:
             document["partial"] = True
-        (staging / "metrics.json").write_text(json.dumps(document, indent=2))
+        (staging / "metrics.json").write_text(json_text(document))
+        if logs:
+            mujoco.mj_saveModel(next(iter(logs.values())).scene.model, str(staging / SCENE_FILE), None)
         for name, log in logs.items():
             write_timeseries(staging / f"timeseries_{name}.csv", log)
         plot_runs(logs, staging, config)

@@ -4,6 +4,7 @@ front and identified by a hash of its resolved configuration."""
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import itertools
 import json
@@ -14,6 +15,7 @@ from typing import Any
 from ..._version import __version__
 from ...errors import ConfigError
 from ..config import Experiment, apply_overrides, experiment_from_dict, read_yaml, set_path
+from ..results.folders import check_plain_name
 
 SWEEP_KEYS = {"name", "base", "set", "studies", "grid", "zip", "points"}
 STUDY_KEYS = {"grid", "zip", "points"}
@@ -60,9 +62,28 @@ class Sweep:
         return keys
 
 
+@functools.cache
+def code_digest() -> str:
+    """A hash of this package's source files: any change of code is a new version."""
+    digest = hashlib.sha256(__version__.encode())
+    package = Path(__file__).resolve().parents[2]
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
 def config_hash(experiment: Experiment) -> str:
-    """Identity of a point: the resolved configuration and this package's version."""
-    text = json.dumps({"config": experiment.resolved(), "version": __version__}, sort_keys=True, default=str)
+    """Identity of a point: every input that can change one of its numbers, i.e. the
+    resolved configuration, the compiled scene (the MJCF, what it includes, its meshes) and
+    the code (version and source files)."""
+    identity = {
+        "config": experiment.resolved(),
+        "scene": experiment.scene_digest,
+        "version": __version__,
+        "code": code_digest(),
+    }
+    text = json.dumps(identity, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -138,7 +159,7 @@ def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
         studies = [_expand_study(str(n), body, source) for n, body in raw["studies"].items()]
     else:
         studies = [_expand_study("", {k: raw[k] for k in STUDY_KEYS if k in raw}, source)]
-    name = str(raw.get("name") or path.stem)
+    name = check_plain_name(raw.get("name") or path.stem, source, "name")
     sweep = Sweep(name, source, raw, base_raw, base_path.parent, studies)
     for study in studies:
         for index, overrides_ in enumerate(study.points):

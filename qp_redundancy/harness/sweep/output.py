@@ -8,7 +8,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ..results.files import write_atomic
+from ..results.files import json_text, write_atomic
 from ..results.provenance import provenance
 from ..results.report import write_report
 from .execute import SweepOutcome
@@ -85,7 +85,10 @@ def rows_markdown(outcome: SweepOutcome, rows: list[dict[str, Any]]) -> str:
             if row["status"] != "ok":
                 cells += [row["error"][:80] or row["status"]] + [""] * (len(TABLE_METRICS) - 1)
             else:
-                cells += [fmt.format(row[m] * scale if scale != 1 else row[m]) for m, _, scale, fmt in TABLE_METRICS]
+                cells += [
+                    "n/a" if row.get(m) is None else fmt.format(row[m] * scale if scale != 1 else row[m])
+                    for m, _, scale, fmt in TABLE_METRICS
+                ]
             lines.append("| " + " | ".join(cells) + " |")
         parts += lines + [""]
     return "\n".join(parts)
@@ -105,7 +108,7 @@ def write_sweep_results(outcome: SweepOutcome, out_dir: Path, command: list[str]
         "rows": rows,
         "provenance": provenance(command),
     }
-    write_atomic(out_dir / "sweep.json", json.dumps(document, indent=2, default=str))
+    write_atomic(out_dir / "sweep.json", json_text(document))
     plot_studies(outcome, rows, out_dir)
     write_report(out_dir)
     return markdown

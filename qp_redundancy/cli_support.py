@@ -1,0 +1,108 @@
+"""What the command line shares besides its parser: exit statuses, what SIGINT and SIGTERM do,
+argparse types for numbers, and the cost-budget options."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import signal
+from collections.abc import Callable, Iterator
+from types import FrameType
+from typing import Any
+
+# Exit statuses: 0 done; 1 the machine cannot do it (or a bug); 2 bad input, nothing run or
+# written; 3 a sweep finished but some of its points failed (each recorded with its error);
+# 128 + N interrupted by signal N (130 Ctrl-C, 143 SIGTERM), what was finished kept.
+EXIT_ENVIRONMENT = 1
+EXIT_BAD_INPUT = 2
+EXIT_POINTS_FAILED = 3
+signalled: dict[str, int] = {"signum": int(signal.SIGINT), "received": 0}
+
+
+def terminate(signum: int, frame: FrameType | None) -> None:
+    """SIGTERM and Ctrl-C end the command alike: what is finished is kept, staging files are
+    removed, workers are stopped."""
+    signalled["signum"], signalled["received"] = signum, 1
+    raise KeyboardInterrupt
+
+
+def caused_by_interrupt(exc: BaseException) -> bool:
+    """True if ``exc`` is what a library made of an interrupt (numpy turns a Ctrl-C during
+    its import into ImportError, ctypes into ArgumentError)."""
+    if signalled["received"]:
+        return True
+    seen: BaseException | None = exc
+    for _ in range(20):
+        if seen is None:
+            return False
+        if isinstance(seen, KeyboardInterrupt):
+            return True
+        seen = seen.__cause__ or seen.__context__
+    return False
+
+
+def interrupted() -> int:
+    return 128 + int(signalled["signum"])
+
+
+def positive(kind: type[int] | type[float], name: str) -> Callable[[str], float]:
+    """An argparse type: a positive finite number of ``kind``."""
+
+    def parse(text: str) -> float:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not math.isfinite(value) or value <= 0:
+            raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+        return value
+
+    parse.__name__ = name
+    return parse
+
+
+def non_negative_time(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a time in seconds, got {text!r}") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"expected a finite time >= 0 s, got {text!r}")
+    return value
+
+
+def budget_options(command: argparse.ArgumentParser) -> None:
+    from .harness.budget import DEFAULT_MAX_MEMORY_GB, DEFAULT_MAX_TICKS
+
+    command.add_argument(
+        "--max-ticks",
+        type=positive(float, "max_ticks"),
+        default=None,
+        help=f"refuse runs of more control ticks, all controllers together (default {DEFAULT_MAX_TICKS:,})",
+    )
+    command.add_argument(
+        "--max-memory-gb",
+        type=positive(float, "max_memory_gb"),
+        default=None,
+        help=f"refuse runs whose logs need more memory (default {DEFAULT_MAX_MEMORY_GB:g} GB)",
+    )
+
+
+@contextlib.contextmanager
+def command_signals() -> Iterator[None]:
+    """A command's block: SIGTERM and Ctrl-C raise KeyboardInterrupt there (and are
+    remembered); the previous handlers are put back after."""
+    signalled.update(signum=int(signal.SIGINT), received=0)
+    previous: dict[int, Any] = {}
+    try:
+        for signum in (signal.SIGTERM, signal.SIGINT):
+            if signal.getsignal(signum) is not signal.SIG_IGN:
+                previous[signum] = signal.signal(signum, terminate)
+    except ValueError:  # not the main thread (e.g. called from a test's worker thread)
+        pass
+    try:
+        yield
+    finally:
+        for restored, handler in previous.items():
+            signal.signal(restored, handler)

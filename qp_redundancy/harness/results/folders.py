@@ -1,0 +1,264 @@
+"""Where results may be written: the one rule every command that writes a folder follows.
+
+The tool writes only into a folder that does not exist yet, an empty one, or one it created
+itself (a *results folder*, marked by the file :data:`MARKER`). Anything else (a folder of
+thesis chapters, the experiments, the working folder, ``/``) is refused with one line and
+exit status 2 before any work starts, and nothing in it is touched.
+
+A finished run is committed by :func:`commit_folder`: its files are written into a staging
+folder beside the target, then moved into place under a lock on the parent folder, with
+SIGINT and SIGTERM held back until the move is done. A results folder that is replaced is
+kept whole as ``previous/`` inside the new one (the run before it is dropped), so a re-run
+never loses the last results and two runs committing to one folder never lose either.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import fcntl
+import fnmatch
+import os
+import shutil
+import signal
+import stat
+import tempfile
+import threading
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from ...errors import ConfigError, ResultsError
+
+MARKER = ".qp-redundancy-results"
+PREVIOUS = "previous"
+NAME_MAX_CHARS = 100
+_NAME_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-.+=")
+
+
+def check_plain_name(name: object, source: str, key: str) -> str:
+    """``name`` if it can be a file or folder name as it stands: 1 to 100 characters out of
+    letters, digits and ``_ - . + =``, not starting with a dot (so never ``.``, ``..``, a
+    path or a hidden file).
+
+    Raises:
+        ConfigError: anything else, naming ``source`` and ``key``.
+    """
+    text = str(name)
+    if not text or len(text) > NAME_MAX_CHARS or text.startswith(".") or not set(text) <= _NAME_CHARS:
+        raise ConfigError(
+            source,
+            key,
+            f"expected a plain name (1 to {NAME_MAX_CHARS} letters, digits or _-.+=, not starting with '.'), "
+            f"got {text!r}",
+        )
+    return text
+
+
+# What a results folder written before the marker existed holds, and nothing else.
+_RESULT_FILES = (
+    "metrics.json",
+    "summary.md",
+    "report.md",
+    "per_period.csv",
+    "scene.mjb",
+    "timeseries_*.csv",
+    "*.png",
+    "replay.mp4",
+    "replay.gif",
+    "sweep.csv",
+    "sweep.md",
+    "sweep.json",
+    "points",
+    PREVIOUS,
+)
+
+
+def is_results_folder(path: Path) -> bool:
+    """True if ``path`` is a folder this tool created: it holds :data:`MARKER`, or (written by
+    an older version) a metrics.json or sweep.json and only files the tool writes."""
+    path = Path(path)
+    if (path / MARKER).is_file():
+        return True
+    if not path.is_dir() or not ((path / "metrics.json").is_file() or (path / "sweep.json").is_file()):
+        return False
+    return all(any(fnmatch.fnmatchcase(entry.name, pattern) for pattern in _RESULT_FILES) for entry in path.iterdir())
+
+
+def _describe(path: Path) -> str:
+    entries = sorted(p.name for p in path.iterdir())
+    shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
+    return f"{len(entries)} entries: {shown}"
+
+
+def check_output_folder(path: Path) -> Path:
+    """Check, before any work, that results may be written to ``path``; returns it.
+
+    Allowed: a path that does not exist (its parent is created), an empty folder, or a
+    results folder (replaced whole, the old one kept in ``previous/``). Refused: a file, a
+    folder holding anything else, and the working folder or one of its parents.
+
+    Raises:
+        ResultsError: one line naming the folder and why.
+    """
+    path = Path(os.path.normpath(path))  # "a/../out" is "out", whether or not "a" exists
+    absolute = Path(os.path.abspath(path))
+    cwd = Path.cwd()
+    if absolute == cwd or absolute in cwd.parents:
+        raise ResultsError(f"{path}: refusing to write results over the working folder or one of its parents")
+    if path.is_symlink() or (path.exists() and not path.is_dir()):
+        raise ResultsError(f"{path}: exists and is not a folder; give --out a new or empty folder")
+    if path.is_dir() and not is_results_folder(path) and any(path.iterdir()):
+        raise ResultsError(
+            f"{path}: not empty and not a results folder ({_describe(path)}); nothing was written; "
+            "give --out a new or empty folder"
+        )
+    parent = absolute.parent
+    for ancestor in (parent, *parent.parents):
+        if ancestor.exists():
+            if not ancestor.is_dir():
+                raise ResultsError(f"{path}: {ancestor} is a file, not a folder")
+            if not os.access(ancestor, os.W_OK | os.X_OK) and not parent.exists():
+                raise ResultsError(f"{path}: cannot create folders in {ancestor} (permission denied)")
+            break
+    if parent.exists() and not os.access(parent, os.W_OK | os.X_OK):
+        raise ResultsError(f"{path}: cannot write in {parent} (permission denied)")
+    return path
+
+
+def umask() -> int:
+    """The process's file-creation mask (read without changing it for long)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def apply_umask(path: Path, folder: bool) -> None:
+    """Give ``path`` (made 0700/0600 by :mod:`tempfile`) the mode a plain mkdir or open would."""
+    os.chmod(path, (0o777 if folder else 0o666) & ~umask())
+
+
+def open_results_folder(path: Path) -> Path:
+    """Create (or reuse) a results folder written into in place, e.g. a sweep's: the checks
+    of :func:`check_output_folder`, then the folder and its marker."""
+    path = check_output_folder(path)
+    path.mkdir(parents=True, exist_ok=True)
+    (path / MARKER).touch()
+    return path
+
+
+class _HeldSignals:
+    """SIGINT and SIGTERM recorded instead of acted on; re-delivered on exit."""
+
+    def __init__(self) -> None:
+        self.received: list[int] = []
+        self.previous: dict[int, Any] = {}
+
+    def _hold(self, signum: int, frame: FrameType | None) -> None:
+        self.received.append(signum)
+
+    def __enter__(self) -> _HeldSignals:
+        if threading.current_thread() is threading.main_thread():
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                self.previous[signum] = signal.signal(signum, self._hold)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for signum, handler in self.previous.items():
+            signal.signal(signum, handler)
+        for signum in dict.fromkeys(self.received):
+            signal.raise_signal(signum)
+
+
+def held_signals() -> contextlib.AbstractContextManager[_HeldSignals]:
+    """A block during which Ctrl-C and SIGTERM wait (main thread only)."""
+    return _HeldSignals()
+
+
+@contextlib.contextmanager
+def _locked(folder: Path) -> Iterator[None]:
+    """An exclusive lock on ``folder`` itself (no lock file is left behind)."""
+    handle = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(handle)
+
+
+_AT_FDCWD = -100
+_RENAME_EXCHANGE = 2
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two existing paths in one atomic step (Linux renameat2); False where the system
+    cannot."""
+    try:
+        renameat2 = ctypes.CDLL(None, use_errno=True).renameat2
+    except (AttributeError, OSError):
+        return False
+    done = renameat2(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE)
+    return bool(done == 0)
+
+
+def _unsaved_name(out_dir: Path) -> Path:
+    return Path(tempfile.mkdtemp(prefix=f"{out_dir.name}.unsaved-", dir=out_dir.parent))
+
+
+def commit_folder(out_dir: Path, fill: Callable[[Path], None]) -> Path:
+    """Let ``fill`` write a folder's files into a staging folder beside ``out_dir``, then
+    move it into place in one step; returns ``out_dir``.
+
+    Under a lock on the parent folder and with SIGINT/SIGTERM held: the staging folder is
+    renamed onto ``out_dir``, or, where a results folder is there already, swapped with it
+    in one atomic step (Linux; elsewhere two renames, with everything inside the staging
+    folder in between) and the old folder moved in as ``previous/`` (its own ``previous/``
+    dropped). An interruption
+    while ``fill`` runs removes the staging folder. Should ``out_dir`` have become something
+    other than a results folder meanwhile, the new results are kept beside it under a name
+    of their own, reported in the error.
+
+    Raises:
+        ResultsError: ``out_dir`` may not be written (see :func:`check_output_folder`).
+    """
+    out_dir = check_output_folder(Path(out_dir))
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.staging-", dir=out_dir.parent))
+    try:
+        apply_umask(staging, folder=True)
+        fill(staging)
+        (staging / MARKER).touch()
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    with held_signals(), _locked(out_dir.parent):
+        replaced = out_dir.is_dir() and not out_dir.is_symlink()
+        if replaced and not is_results_folder(out_dir) and any(out_dir.iterdir()):
+            kept = _unsaved_name(out_dir)
+            os.replace(staging, kept)
+            raise ResultsError(f"{out_dir}: became a folder of other files during the run; results kept in {kept}")
+        if not replaced:
+            os.rename(staging, out_dir)
+        elif _exchange(staging, out_dir):  # one step: the new run in place, the old at `staging`
+            if any(staging.iterdir()):
+                os.rename(staging, out_dir / PREVIOUS)
+            else:
+                staging.rmdir()
+        else:  # two steps; in between, everything is inside `staging`
+            if any(out_dir.iterdir()):
+                os.rename(out_dir, staging / PREVIOUS)
+            else:
+                out_dir.rmdir()
+            os.rename(staging, out_dir)
+    shutil.rmtree(out_dir / PREVIOUS / PREVIOUS, ignore_errors=True)
+    return out_dir
+
+
+def keep_mode(temporary: Path, target: Path) -> None:
+    """Give ``temporary`` the permission bits of ``target`` if it exists, else the umask's."""
+    try:
+        mode = stat.S_IMODE(os.stat(target).st_mode)
+    except FileNotFoundError:
+        mode = 0o666 & ~umask()
+    os.chmod(temporary, mode)

@@ -1,0 +1,415 @@
+"""The rules that keep numbers right and inputs answered: every input that can change a
+number is part of a cache key and reaches what it claims to; every value is validated (range,
+finiteness, cost of the whole run) before any work; whatever passes validation runs; the
+Python API raises the project's own errors.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import numpy as np
+import pytest
+
+from qp_redundancy.cli import main
+from qp_redundancy.errors import ConfigError, InputError
+from tests.helpers import ROOT
+from tests.reliability_helpers import quick_config, red_radius, scene_copy, without_actuators, write_config
+
+SCENE = str(ROOT / "scenes" / "xarm7_obstacles.xml")
+QP = {"type": "weighted_qp"}
+
+
+def run(args: list[str], capsys) -> tuple[int, str]:
+    code = main(args)
+    return code, capsys.readouterr().err
+
+
+def refused(capsys, tmp_path, config: dict | None = None, sets: list[str] = (), text: str | None = None) -> str:
+    """Run a config (or raw text); assert one error line, exit 2 and nothing written."""
+    path = tmp_path / "exp.yaml"
+    if text is not None:
+        path.write_text(text)
+    else:
+        write_config(tmp_path, config or quick_config())
+    out = tmp_path / "out"
+    args = ["run", str(path), "--out", str(out), "--quiet"]
+    for item in sets:
+        args += ["--set", item]
+    code, err = run(args, capsys)
+    assert code == 2, err
+    assert err.startswith("error: ") and err.count("\n") == 1 and len(err) < 1000, err
+    assert str(path) in err, err  # names the file, never <arguments>
+    assert not out.exists()
+    return err
+
+
+# --- class 3: no stale or silently wrong number ----------------------------------------
+
+
+def _sweep(tmp_path, scene: str) -> list[str]:
+    base = quick_config(scene=scene, controllers={"qp": QP})
+    write_config(tmp_path, base, "base.yaml")
+    sweep = {"name": "s", "base": "base.yaml", "grid": {"controllers.qp.damping": [1e-4, 2e-4]}}
+    return ["sweep", str(write_config(tmp_path, sweep, "sweep.yaml")), "--out", str(tmp_path / "out"), "--workers", "1"]
+
+
+def test_the_sweep_cache_follows_the_scene_files_contents(tmp_path, capsys) -> None:
+    scene = scene_copy(tmp_path / "scene")
+    args = _sweep(tmp_path, str(scene))
+    assert main(args) == 0
+    assert main(args) == 0
+    assert "2 reused from the cache" in capsys.readouterr().out
+    scene_copy(tmp_path / "scene", obstacles_edit=red_radius(0.12))  # the MJCF changes, not the config
+    assert main(args) == 0
+    assert "0 reused from the cache" in capsys.readouterr().out
+
+
+def test_a_damaged_or_foreign_cache_file_is_named_and_recomputed(tmp_path, capsys, caplog) -> None:
+    args = _sweep(tmp_path, SCENE)
+    assert main(args) == 0
+    first, second = sorted((tmp_path / "out" / "points").glob("*.json"))
+    good = json.loads(second.read_text())
+    first.write_text('{"config": {"na')  # truncated
+    foreign = json.loads(second.read_text())
+    foreign["config"]["controllers"]["qp"]["damping"] = 0.5  # metrics of another point under this name
+    second.write_text(json.dumps(foreign))
+    capsys.readouterr()
+    assert main(args) == 0
+    captured = capsys.readouterr()
+    assert "0 reused from the cache" in captured.out
+    assert str(first) in caplog.text and str(second) in caplog.text
+    assert json.loads(second.read_text())["config"] == good["config"]
+
+
+def test_yaml_aliases_and_merges_never_tie_two_controllers_together(tmp_path) -> None:
+    from qp_redundancy.harness.config import load_experiment
+
+    path = tmp_path / "exp.yaml"
+    path.write_text(
+        f"name: aliases\nscene: {SCENE}\nperiods: 1\ntrajectory: {{leg_time: 0.2, blend: 0.1}}\n"
+        "controllers:\n  a: &gains {type: pseudoinverse, k1: 100}\n  b: *gains\n  c: {<<: *gains, k2: 5}\n"
+    )
+    experiment = load_experiment(path, ["controllers.a.k1=50", "controllers.c.kc=3"])
+    k1 = {name: c.params.k1 for name, c in experiment.controllers.items()}
+    assert k1 == {"a": 50, "b": 100, "c": 100}
+    assert experiment.controllers["c"].params.k2 == 5 and experiment.controllers["b"].params.kc != 3
+
+
+def test_the_top_level_velocity_limit_is_the_one_the_qps_keep(tmp_path, capsys) -> None:
+    out = tmp_path / "out"
+    config = quick_config(velocity_limit=0.8, controllers={"qp": QP, "own": {**QP, "velocity_limit": 0.5}})
+    code, err = run(["run", str(write_config(tmp_path, config)), "--out", str(out), "--quiet"], capsys)
+    assert code == 0, err
+    document = json.loads((out / "metrics.json").read_text())
+    assert document["config"]["controllers"]["qp"]["velocity_limit"] == 0.8
+    metrics = document["controllers"]
+    assert metrics["qp"]["joint_velocity_violations"] == 0 and metrics["qp"]["max_joint_speed_rad_s"] <= 0.8
+    assert metrics["own"]["max_joint_speed_rad_s"] <= 0.5
+
+
+def test_render_draws_the_scene_the_run_had_not_the_file_as_it_is_now(tmp_path, capsys) -> None:
+    from qp_redundancy.harness.render import load_recordings
+
+    scene_path = scene_copy(tmp_path / "scene", obstacles_edit=red_radius(0.12))
+    out = tmp_path / "out"
+    code, err = run(
+        ["run", str(write_config(tmp_path, quick_config(scene=str(scene_path)))), "--out", str(out)], capsys
+    )
+    assert code == 0, err
+    scene_copy(tmp_path / "scene", obstacles_edit=red_radius(0.05))
+    scene, _, _ = load_recordings(out)
+    assert scene.model.geom_size[scene.obstacle_ids["obstacle_red"], 0] == pytest.approx(0.12)
+
+
+def test_a_joint_without_a_range_is_unlimited_not_fixed(tmp_path, capsys) -> None:
+    from qp_redundancy.control.scene import Scene
+
+    path = scene_copy(
+        tmp_path / "scene",
+        arm_edit=lambda t: t.replace('<joint name="joint7" range="-6.28319 6.28319"/>', '<joint name="joint7"/>'),
+    )
+    scene = Scene.load(path)
+    assert scene.joint_lower[6] == -math.inf and scene.joint_upper[6] == math.inf
+    # Joint 7 never comes near its +-2 pi range on this line: unlimited, it runs the same.
+    errors = []
+    for scene_file in (path, SCENE):
+        out = tmp_path / f"out{len(errors)}"
+        config = quick_config(scene=str(scene_file), controllers={"qp": QP})
+        code, err = run(["run", str(write_config(tmp_path, config)), "--out", str(out), "--quiet"], capsys)
+        assert code == 0, err
+        metrics = json.loads((out / "metrics.json").read_text())["controllers"]["qp"]
+        assert metrics["joint_limit_violations"] == 0
+        errors.append(metrics["ee_error_max_m"])
+    assert errors[0] == pytest.approx(errors[1], abs=1e-9)
+
+
+def test_a_scene_without_obstacles_writes_strict_json(tmp_path, capsys) -> None:
+    config = quick_config(
+        scene=str(ROOT / "scenes" / "xarm7.xml"),
+        controllers={"qp": {**QP, "tasks": {"avoid_red": None, "avoid_green": None}}},
+    )
+    out = tmp_path / "out"
+    code, err = run(["run", str(write_config(tmp_path, config)), "--out", str(out), "--quiet"], capsys)
+    assert code == 0, err
+
+    def no_constants(name: str) -> None:
+        raise AssertionError(f"non-standard JSON constant {name}")
+
+    document = json.loads((out / "metrics.json").read_text(), parse_constant=no_constants)
+    assert document["controllers"]["qp"].get("min_clearance_m") is None
+    assert main(["report", str(out)]) == 0
+
+
+@pytest.mark.parametrize(
+    "motion",
+    [
+        {"type": "sinusoid", "axis": [1e-200, 0, 0], "amplitude": 0.1, "frequency": 1e308},
+        {"type": "constant_velocity", "velocity": [1e306, 0, 0]},
+        {"type": "waypoints", "times": [0.0, 1e-300], "points": [[0.3, 0.2, 0.4], [1e307, 0, 0]]},
+    ],
+)
+def test_an_obstacle_law_that_leaves_finite_space_is_refused(tmp_path, capsys, motion) -> None:
+    err = refused(capsys, tmp_path, quick_config(obstacles={"obstacle_red": {"motion": motion}}))
+    assert "obstacles.obstacle_red.motion" in err
+
+
+def test_keys_that_read_the_same_are_one_key(tmp_path, capsys) -> None:
+    text = f"name: k\nscene: {SCENE}\nperiods: 1\ncontrollers:\n"
+    text += "  1: {type: pseudoinverse}\n  '1': {type: weighted_qp}\n"
+    assert "appears twice" in refused(capsys, tmp_path, text=text)
+
+
+# --- class 4: no unbounded work --------------------------------------------------------
+
+
+def test_an_alias_bomb_is_refused_at_once(tmp_path, capsys) -> None:
+    lines = ['a0: &a0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
+    for k in range(1, 10):
+        lines.append(f"a{k}: &a{k} [" + ", ".join([f"*a{k - 1}"] * 9) + "]")
+    start = time.perf_counter()
+    err = refused(capsys, tmp_path, text="\n".join(lines) + "\n")
+    assert "more than" in err and time.perf_counter() - start < 10
+
+
+@pytest.mark.parametrize("depth", [70, 500, 5000])
+def test_deep_nesting_is_refused(tmp_path, capsys, depth) -> None:
+    assert "nested" in refused(capsys, tmp_path, text="name: " + "[" * depth + "]" * depth + "\n")
+
+
+def test_an_error_line_quotes_a_huge_value_in_part(tmp_path, capsys) -> None:
+    refused(capsys, tmp_path, sets=[f"name={'x' * 10_000_000}"])
+
+
+@pytest.mark.parametrize(
+    "sets",
+    [["periods=1000000"], ["trajectory.leg_time=1e10"], ["dt=1e-300"], ["dt=1e-5", "periods=2000"]],
+)
+def test_a_run_over_budget_is_refused_with_the_estimate_and_the_flag(tmp_path, capsys, sets) -> None:
+    err = refused(capsys, tmp_path, sets=sets)
+    assert "control ticks" in err and "--max-ticks" in err
+
+
+def test_the_budget_flag_allows_and_refuses(tmp_path, capsys) -> None:
+    path = str(write_config(tmp_path, quick_config()))
+    code, err = run(["run", path, "--out", str(tmp_path / "o"), "--max-ticks", "10", "--quiet"], capsys)
+    assert code == 2 and "would take 61 control ticks" in err, err
+    code, err = run(["run", path, "--out", str(tmp_path / "o"), "--max-ticks", "61", "--quiet"], capsys)
+    assert code == 0, err
+
+
+# --- class 5: what passes validation runs ------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "setting",
+    [
+        {"rho": 0},
+        {"sigma": 0},
+        {"alpha": 0},
+        {"alpha": 5},
+        {"max_iter": 0},
+        {"max_iter": 2.5},
+        {"eps_abs": 0, "eps_rel": 0},
+        {"delta": 0},
+        {"rho": math.inf},
+        {"eps_prim_inf": 0},
+        {"adaptive_rho_tolerance": 0.5},
+        {"time_limit": 0},
+        {"verbose": 1},
+    ],
+)
+def test_osqp_settings_are_held_to_osqps_rules(tmp_path, capsys, setting) -> None:
+    err = refused(capsys, tmp_path, quick_config(controllers={"qp": {**QP, "solver_settings": setting}}))
+    assert "solver_settings" in err
+
+
+def test_unknown_settings_of_another_solver_are_refused_at_load(tmp_path, capsys) -> None:
+    config = quick_config(controllers={"qp": {**QP, "solver": "daqp", "solver_settings": {"primal_tolerance": 1e-6}}})
+    assert "solver_settings" in refused(capsys, tmp_path, config)
+
+
+def _box_scene(text: str) -> str:
+    return text.replace(
+        "</worldbody>", '<geom name="obstacle_box" type="box" pos="1.5 0 0.3" size="0.05 0.05 0.05"/></worldbody>', 1
+    )
+
+
+@pytest.mark.parametrize(
+    "case",
+    [
+        "pa_huge",
+        "no_actuators",
+        "all_tasks_removed",
+        "box_given_a_radius",
+        "blend_tiny",
+        "leg_time_tiny",
+        "free_joint",
+        "dynamic_dt",
+        "empty_controllers",
+        "braces_empty",
+    ],
+)
+def test_input_that_would_fail_later_is_refused_now(tmp_path, capsys, case) -> None:
+    configs = {
+        "pa_huge": (quick_config(controllers={"qp": QP}), ["trajectory.pa=[1e308, 0, 0]"]),
+        "no_actuators": (
+            quick_config(scene=str(scene_copy(tmp_path / "s1", arm_edit=without_actuators)), simulation="dynamic"),
+            [],
+        ),
+        "all_tasks_removed": (
+            quick_config(
+                controllers={"qp": {**QP, "tasks": {n: None for n in ("ee", "avoid_red", "avoid_green", "posture")}}}
+            ),
+            [],
+        ),
+        "box_given_a_radius": (
+            quick_config(
+                scene=str(scene_copy(tmp_path / "s2", obstacles_edit=_box_scene)),
+                obstacles={"obstacle_box": {"radius": 0.1}},
+            ),
+            [],
+        ),
+        "blend_tiny": (quick_config(), ["trajectory.blend=1e-300"]),
+        "leg_time_tiny": (quick_config(), ["trajectory.leg_time=1e-300"]),
+        "free_joint": (
+            quick_config(
+                scene=str(
+                    scene_copy(
+                        tmp_path / "s3",
+                        obstacles_edit=lambda t: t.replace(
+                            "</worldbody>",
+                            '<body name="box" pos="1 1 1"><freejoint/><geom size="0.1"/></body></worldbody>',
+                            1,
+                        ),
+                    )
+                )
+            ),
+            [],
+        ),
+        "dynamic_dt": (quick_config(simulation="dynamic"), ["dt=0.0103"]),
+        "empty_controllers": (quick_config(controllers={}), []),
+        "braces_empty": (quick_config(), ["controllers.{}={type: pseudoinverse}"]),
+    }
+    config, sets = configs[case]
+    refused(capsys, tmp_path, config, sets)
+
+
+def test_the_osqp_backend_never_raises_on_non_finite_data() -> None:
+    from qp_redundancy.control.qp import make_backend
+
+    backend = make_backend("osqp")
+    ok = backend.solve(np.eye(2), np.zeros(2), lb=-np.ones(2), ub=np.ones(2))
+    assert ok.found
+    for P, q in ((np.eye(2), np.array([np.nan, 0.0])), (np.full((2, 2), np.inf), np.zeros(2))):
+        solution = backend.solve(P, q, lb=-np.ones(2), ub=np.ones(2))
+        assert not solution.found and solution.x is None
+    assert backend.solve(np.eye(2), np.ones(2), lb=-np.ones(2), ub=np.ones(2)).found  # recovers
+
+
+def test_report_and_render_refuse_what_they_cannot_read(tmp_path, capsys) -> None:
+    out = tmp_path / "out"
+    assert main(["run", str(write_config(tmp_path, quick_config())), "--out", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    metrics = (out / "metrics.json").read_text()
+    csv_text = (out / "timeseries_pinv.csv").read_text()
+    for damage in ("{}", metrics[: len(metrics) // 2], json.dumps({"controllers": {"pinv": {}}, "config": {}})):
+        (out / "metrics.json").write_text(damage)
+        for args in (["report", str(out)], ["render", str(out), "--frame", "0.1"]):
+            code, err = run(args, capsys)
+            assert code == 2 and err.count("\n") == 1, (args, err)
+    (out / "metrics.json").write_text(metrics)
+    for damage in ("", csv_text.splitlines()[0] + "\n", csv_text[: len(csv_text) // 2]):
+        (out / "timeseries_pinv.csv").write_text(damage)
+        code, err = run(["render", str(out), "--frame", "0.1"], capsys)
+        assert code == 2 and "timeseries_pinv.csv" in err, err
+    for args in (
+        ["--seconds", "-1"],
+        ["--seconds", "nan"],
+        ["--out", str(tmp_path / "replay.txt")],
+        ["--out", str(tmp_path / "noext")],
+        ["--gif", "--out", str(tmp_path / "x.mp4")],
+        ["--out", str(tmp_path)],
+        ["--frame", "inf"],
+    ):
+        code, err = run(["render", str(out), *args], capsys)
+        assert code == 2 and "Traceback" not in err, (args, err)
+    code, err = run(["bench", "--json", str(tmp_path), "--ticks", "2"], capsys)
+    assert code == 2 and err.count("\n") == 1, err
+
+
+# --- class 7: contracts ------------------------------------------------------------------
+
+
+def test_a_sweep_with_a_failed_point_exits_3(tmp_path, monkeypatch, capsys) -> None:
+    from qp_redundancy.harness import runner
+
+    real = runner.run_experiment
+
+    def flaky(experiment, progress=None):
+        if experiment.controllers["qp"].params.damping == 2e-4:
+            raise RuntimeError("simulated crash")
+        return real(experiment, progress)
+
+    monkeypatch.setattr(runner, "run_experiment", flaky)
+    assert main(_sweep(tmp_path, SCENE)) == 3
+    assert "1 point(s) failed" in capsys.readouterr().err
+
+
+def test_a_bad_bench_config_exits_2(tmp_path, capsys) -> None:
+    path = write_config(tmp_path, quick_config())  # no weighted_qp to drive the loop
+    code, err = run(["bench", str(path), "--ticks", "2"], capsys)
+    assert code == 2 and err.count("\n") == 1, err
+    code, err = run(["bench", str(tmp_path / "missing.yaml")], capsys)
+    assert code == 2, err
+
+
+def test_the_python_api_raises_the_projects_own_errors(scene) -> None:
+    from qp_redundancy.control.controllers import PseudoinverseController, WeightedQpController
+    from qp_redundancy.control.simulate import simulate
+    from qp_redundancy.control.state import State
+    from qp_redundancy.control.trajectory import LineTrajectory
+
+    pa, pb = [0.617, -0.2, 0.199], [0.617, 0.2, 0.199]
+    bad_calls = [
+        lambda: LineTrajectory.for_periods(pa, pb, 1, blend=0.9),
+        lambda: LineTrajectory.for_periods(pa, pb, 1, leg_time=-1.0),
+        lambda: LineTrajectory.for_periods(pa, pb, -1),
+        lambda: LineTrajectory.for_periods(pa, pb, 1, leg_time=1.0, blend=1e-300),
+        lambda: LineTrajectory.for_periods([np.nan, 0, 0], pb, 1),
+        lambda: scene.move_obstacle("obstacle_red", radius=float("nan")),
+        lambda: scene.move_obstacle("obstacle_rde", pos=[0, 0, 0]),
+        lambda: scene.obstacle_position("obstacle_gren"),
+        lambda: simulate(scene, PseudoinverseController(0.02), LineTrajectory.for_periods(pa, pb, 0), 0.01),
+        lambda: simulate(scene, PseudoinverseController(0.01), LineTrajectory.for_periods(pa, pb, 0), 0.01, q0=[0.0]),
+        lambda: WeightedQpController(0.01)(State(0, 0.0, scene.q0), LineTrajectory.for_periods(pa, pb, 0)(0.0)),
+        lambda: PseudoinverseController(0.01, k1=-1),
+    ]
+    for call in bad_calls:
+        with pytest.raises(InputError) as info:
+            call()
+        assert "\n" not in str(info.value)
+    with pytest.raises(ConfigError, match="did you mean 'obstacle_red'"):
+        scene.move_obstacle("obstacle_rde", pos=[0, 0, 0])
