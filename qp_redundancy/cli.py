@@ -30,6 +30,23 @@ from .errors import ConfigError, InputError, QpRedundancyError
 from .harness.config import builtin_experiments, find_config, load_experiment
 
 
+def _batch_arguments(parser: argparse.ArgumentParser, config_help: str, items: str) -> None:
+    """The arguments every command over many cached runs (sweep, benchmark) takes."""
+    parser.add_argument("config", type=Path, help=config_help)
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY.PATH=VALUE",
+        help="override a value of the base experiment; repeatable",
+    )
+    parser.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>/)")
+    parser.add_argument("--workers", type=int, default=None, help="parallel workers (default: one per core)")
+    parser.add_argument("--force", action="store_true", help=f"recompute {items} already in the cache")
+    _engine_arguments(parser)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="qp-redundancy",
@@ -72,34 +89,10 @@ def _parser() -> argparse.ArgumentParser:
         "--speed", type=positive(float, "speed"), default=1.0, help="playback speed, 1 = real time (default 1)"
     )
     sweep = subcommand(commands, "sweep", "run a parameter sweep over a base experiment")
-    sweep.add_argument("config", type=Path, help="sweep YAML, or the name of a shipped sweep")
-    sweep.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY.PATH=VALUE",
-        help="override a value of the base experiment; repeatable",
-    )
-    sweep.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>/)")
-    sweep.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
-    sweep.add_argument("--force", action="store_true", help="recompute points already in the cache")
-    _engine_arguments(sweep)
+    _batch_arguments(sweep, "sweep YAML, or the name of a shipped sweep", "points")
     budget_options(sweep)
     benchmark = subcommand(commands, "benchmark", "run every controller of a base experiment on random scenes")
-    benchmark.add_argument("config", type=Path, help="benchmark suite YAML, or the name of a shipped one")
-    benchmark.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY.PATH=VALUE",
-        help="override a value of the base experiment; repeatable",
-    )
-    benchmark.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>/)")
-    benchmark.add_argument("--workers", type=int, default=None, help="parallel workers (default: one per core)")
-    benchmark.add_argument("--force", action="store_true", help="recompute scenes already in the cache")
-    _engine_arguments(benchmark)
+    _batch_arguments(benchmark, "benchmark suite YAML, or the name of a shipped one", "scenes")
     report = subcommand(commands, "report", "(re)write report.md of a results folder")
     report.add_argument("results", type=Path, help="a folder written by run, sweep or benchmark")
     bench = subcommand(commands, "bench", "time the controllers of an experiment (default: the comparison)")

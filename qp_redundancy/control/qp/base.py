@@ -48,6 +48,16 @@ class QpProblem:
         """(P, q, G, h, A, b, lb, ub, B)."""
         return self.P, self.q, self.G, self.h, self.A, self.b, self.lb, self.ub, self.B
 
+    def is_finite(self) -> bool:
+        """Matrices and vectors finite; bounds may be infinite on their open side only."""
+        for matrix in (self.P, self.q, self.G, self.A, self.b, self.B):
+            if matrix is not None and not np.isfinite(matrix).all():
+                return False
+        for upper in (self.h, self.ub):
+            if upper is not None and (np.isnan(upper).any() or (upper == -np.inf).any()):
+                return False
+        return self.lb is None or not (np.isnan(self.lb).any() or (self.lb == np.inf).any())
+
 
 class QpBackend(abc.ABC):
     """Owns its solver state (workspace, warm start) between calls. A backend implements

@@ -132,27 +132,6 @@ def check_settings(settings: dict[str, object]) -> None:
         raise ValueError("OSQP settings 'eps_abs' and 'eps_rel' must not both be 0")
 
 
-def _finite_data(
-    P: np.ndarray,
-    q: np.ndarray,
-    G: np.ndarray | None,
-    h: np.ndarray | None,
-    A: np.ndarray | None,
-    b: np.ndarray | None,
-    lb: np.ndarray | None,
-    ub: np.ndarray | None,
-    B: np.ndarray | None,
-) -> bool:
-    """Matrices and vectors finite; bounds may be infinite on their open side only."""
-    for matrix in (P, q, G, A, b, B):
-        if matrix is not None and not np.isfinite(matrix).all():
-            return False
-    for upper in (h, ub):
-        if upper is not None and (np.isnan(upper).any() or (upper == -np.inf).any()):
-            return False
-    return lb is None or not (np.isnan(lb).any() or (lb == np.inf).any())
-
-
 class OsqpBackend(QpBackend):
     """OSQP with one persistent workspace and a fixed sparsity pattern (see the module).
 
@@ -169,27 +148,16 @@ class OsqpBackend(QpBackend):
         self.fallbacks = 0  # solves the refinement could not certify, given to DAQP
 
     def solve_problem(self, problem: QpProblem) -> QpSolution:
-        P, q, G, h, A, b, lb, ub, B = problem.arrays()
-        if not _finite_data(P, q, G, h, A, b, lb, ub, B):
+        if not problem.is_finite():
             return QpSolution(None, False, "non-finite problem data")
         try:
-            return self._solve(P, q, G, h, A, b, lb, ub, B)
+            return self._solve(problem)
         except Exception as exc:  # OSQP refusing the data is a failed solve, never a crash
             self._key = None  # set up afresh next time
             return QpSolution(None, False, f"OSQP error: {type(exc).__name__}: {' '.join(str(exc).split())[:120]}")
 
-    def _solve(
-        self,
-        P: np.ndarray,
-        q: np.ndarray,
-        G: np.ndarray | None,
-        h: np.ndarray | None,
-        A: np.ndarray | None,
-        b: np.ndarray | None,
-        lb: np.ndarray | None,
-        ub: np.ndarray | None,
-        B: np.ndarray | None,
-    ) -> QpSolution:
+    def _solve(self, problem: QpProblem) -> QpSolution:
+        P, q, G, h, A, b, lb, ub, B = problem.arrays()
         n = len(q)
         m_ineq = 0 if G is None else len(G)
         m_eq = 0 if A is None else len(A)
