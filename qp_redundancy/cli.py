@@ -93,6 +93,7 @@ def _parser() -> argparse.ArgumentParser:
     budget_options(sweep)
     benchmark = subcommand(commands, "benchmark", "run every controller of a base experiment on random scenes")
     _batch_arguments(benchmark, "benchmark suite YAML, or the name of a shipped one", "scenes")
+    budget_options(benchmark)
     report = subcommand(commands, "report", "(re)write report.md of a results folder")
     report.add_argument("results", type=Path, help="a folder written by run, sweep or benchmark")
     bench = subcommand(commands, "bench", "time the controllers of an experiment (default: the comparison)")
@@ -278,13 +279,17 @@ def _benchmark(args: argparse.Namespace) -> int:
     import time
 
     from .harness.benchmark import load_suite, run_benchmark, write_benchmark_results
+    from .harness.budget import check_budget
     from .harness.progress import JobProgress, Progress
-    from .harness.results.folders import open_results_folder
+    from .harness.results.folders import check_output_folder, open_results_folder
 
     _check_workers(args)
     started = time.perf_counter()
     suite = load_suite(find_config(args.config), args.overrides)
-    out_dir = open_results_folder(args.out or Path("results") / suite.name)
+    out_dir = check_output_folder(args.out or Path("results") / suite.name)
+    for scene in suite.scenes:  # each scene is one run of every controller, in one worker
+        check_budget(scene.experiment, args.max_ticks, args.max_memory_gb)
+    open_results_folder(out_dir)
     outcome = run_benchmark(
         suite,
         out_dir,
@@ -298,7 +303,15 @@ def _benchmark(args: argparse.Namespace) -> int:
     markdown = write_benchmark_results(outcome, out_dir, wall_time_s)
     print(markdown)
     print(f"results written to {out_dir}/ (wall time {wall_time_s:.0f} s)", file=sys.stderr)
-    return interrupted() if outcome.interrupted else 0
+    if outcome.interrupted:
+        return interrupted()
+    if outcome.errors:
+        print(
+            f"{len(outcome.errors)} scene(s) failed to run (see summary.md); exit status {EXIT_POINTS_FAILED}",
+            file=sys.stderr,
+        )
+        return EXIT_POINTS_FAILED
+    return 0
 
 
 def _report(args: argparse.Namespace) -> int:

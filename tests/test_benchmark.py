@@ -247,3 +247,23 @@ def test_summary_counts_match_the_rows(tmp_path) -> None:
         assert figures["success_rate"] == sum(r["success"] for r in mine) / 2
         low, high = figures["success_ci95"]
         assert low <= figures["success_rate"] <= high
+
+
+def test_the_command_exits_3_when_a_scene_failed_and_2_over_budget(tmp_path, monkeypatch, capsys) -> None:
+    path = write_suite(tmp_path)
+    suite = load_suite(path)
+    doomed = suite.scenes[1].experiment.trajectory.leg_time
+    real = runner.run_experiment
+
+    def flaky(experiment, progress=None):
+        if experiment.trajectory.leg_time == doomed:
+            raise RuntimeError("simulated crash")
+        return real(experiment, progress)
+
+    monkeypatch.setattr(runner, "run_experiment", flaky)
+    assert main(["benchmark", str(path), "--out", str(tmp_path / "o"), "--workers", "2"]) == 3
+    assert "1 scene(s) failed to run" in capsys.readouterr().err
+    over = tmp_path / "over"
+    assert main(["benchmark", str(path), "--out", str(over), "--max-ticks", "10"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--max-ticks" in err[0] and not over.exists()
