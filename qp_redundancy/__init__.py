@@ -52,26 +52,6 @@ if TYPE_CHECKING:
         waypoint_path,
     )
 
-_LIBRARY = {
-    "Controller",
-    "HierarchicalQpController",
-    "LineTrajectory",
-    "MinkIkController",
-    "ObstacleSpec",
-    "PathTrajectory",
-    "PseudoinverseController",
-    "Reference",
-    "RobotSpec",
-    "Scene",
-    "State",
-    "WeightedQpController",
-    "build_controller",
-    "circle_path",
-    "register_controller",
-    "register_task",
-    "simulate",
-    "waypoint_path",
-}
 
 
 def __getattr__(name: str) -> Any:
@@ -108,3 +88,6 @@ __all__ = [
     "simulate",
     "waypoint_path",
 ]
+
+# The names above that come from the library, imported on first use by __getattr__.
+_LIBRARY = frozenset(__all__) - {"ConfigError", "InputError", "QpRedundancyError", "__version__"}

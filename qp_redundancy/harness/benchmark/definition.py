@@ -17,7 +17,8 @@ from numpy.typing import ArrayLike
 
 from ..._version import __version__
 from ...errors import ConfigError
-from ..config import Experiment, apply_overrides, experiment_from_dict, read_yaml, set_path
+from ..config import Experiment, apply_overrides, experiment_from_dict, set_path
+from ..config.batch import read_batch_file
 from ..runner import build_scene
 from .feasibility import clearance
 from .sampling import Distribution, draw, parse_distributions
@@ -157,18 +158,7 @@ def load_suite(path: str | Path, overrides: list[str] | None = None) -> Suite:
     """
     path = Path(path)
     source = str(path)
-    raw = read_yaml(path)
-    if not isinstance(raw, dict):
-        raise ConfigError(source, "", "expected a mapping with base, seed, scenes and sample")
-    for key in raw:
-        if key not in SUITE_KEYS:
-            raise ConfigError(source, str(key), f"unknown key; expected one of {', '.join(sorted(SUITE_KEYS))}")
-    if not isinstance(raw.get("base"), str):
-        raise ConfigError(source, "base", "expected the path of a base experiment file")
-    base_path = Path(raw["base"]) if Path(raw["base"]).is_absolute() else path.parent / raw["base"]
-    base_raw = read_yaml(base_path)
-    if not isinstance(base_raw, dict):
-        raise ConfigError(str(base_path), "", "expected a mapping of experiment keys")
+    raw, base_path, base_raw = read_batch_file(path, SUITE_KEYS, "base, seed, scenes and sample")
     fixed = [set_string(str(k), v) for k, v in (raw.get("set") or {}).items()] + list(overrides or [])
     apply_overrides(base_raw, fixed, source)
     reject = raw.get("reject") or []

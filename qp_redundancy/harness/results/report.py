@@ -10,6 +10,7 @@ import sys
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -33,6 +34,11 @@ def environment_lines() -> list[str]:
         except metadata.PackageNotFoundError:
             lines.append(f"- {package}: not installed")
     return lines
+
+
+def yaml_section(title: str, data: Any) -> list[str]:
+    """A level-2 section holding ``data`` as a YAML block."""
+    return [f"## {title}", "", "```yaml", yaml.safe_dump(data, sort_keys=False).strip(), "```", ""]
 
 
 def _run_sections(folder: Path) -> list[str]:
@@ -66,7 +72,7 @@ def _run_sections(folder: Path) -> list[str]:
                 "",
             ]
     parts += ["## Plots", ""] + [f"![{p}]({p})" for p in PLOTS if (folder / p).exists()] + [""]
-    parts += ["## Configuration", "", "```yaml", yaml.safe_dump(document["config"], sort_keys=False).strip(), "```", ""]
+    parts += yaml_section("Configuration", document["config"])
     return parts
 
 
@@ -76,23 +82,11 @@ def _sweep_sections(folder: Path) -> list[str]:
     parts = [markdown[0], "", *provenance_lines(document.get("provenance")), "", *markdown[1:], ""]
     plots = sorted(p.name for p in folder.glob("sweep_*.png"))
     parts += ["## Plots", ""] + [f"![{p}]({p})" for p in plots] + [""]
-    parts += [
-        "## Sweep definition",
-        "",
-        "```yaml",
-        yaml.safe_dump(document["sweep"], sort_keys=False).strip(),
-        "```",
-        "",
-    ]
-    parts += [
-        "## Base configuration",
-        "",
-        "```yaml",
-        yaml.safe_dump(document["base"], sort_keys=False).strip(),
-        "```",
-        "",
-    ]
-    return parts
+    return (
+        parts
+        + yaml_section("Sweep definition", document["sweep"])
+        + yaml_section("Base configuration", document["base"])
+    )
 
 
 def _benchmark_sections(folder: Path) -> list[str]:
@@ -102,7 +96,7 @@ def _benchmark_sections(folder: Path) -> list[str]:
     plots = [p for p in ("success_vs_ceiling.png", "clearance.png") if (folder / p).exists()]
     parts += ["## Plots", ""] + [f"![{p}]({p})" for p in plots] + [""]
     for title, key in (("Suite definition", "suite"), ("Base configuration", "base")):
-        parts += [f"## {title}", "", "```yaml", yaml.safe_dump(document[key], sort_keys=False).strip(), "```", ""]
+        parts += yaml_section(title, document[key])
     return parts
 
 

@@ -14,7 +14,8 @@ from typing import Any
 
 from ..._version import __version__
 from ...errors import ConfigError
-from ..config import Experiment, apply_overrides, experiment_from_dict, read_yaml, set_path
+from ..config import Experiment, apply_overrides, experiment_from_dict, set_path
+from ..config.batch import read_batch_file
 from ..results.folders import check_plain_name
 
 SWEEP_KEYS = {"name", "base", "set", "studies", "grid", "zip", "points"}
@@ -138,18 +139,7 @@ def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
     """Read and validate a sweep file: every point is expanded and validated up front."""
     path = Path(path)
     source = str(path)
-    raw = read_yaml(path)
-    if not isinstance(raw, dict):
-        raise ConfigError(source, "", "expected a mapping with base and studies (or grid / zip / points)")
-    for key in raw:
-        if key not in SWEEP_KEYS:
-            raise ConfigError(source, str(key), f"unknown key; expected one of {', '.join(sorted(SWEEP_KEYS))}")
-    if "base" not in raw or not isinstance(raw["base"], str):
-        raise ConfigError(source, "base", "expected the path of a base experiment file")
-    base_path = (path.parent / raw["base"]) if not Path(raw["base"]).is_absolute() else Path(raw["base"])
-    base_raw = read_yaml(base_path)
-    if not isinstance(base_raw, dict):
-        raise ConfigError(str(base_path), "", "expected a mapping of experiment keys")
+    raw, base_path, base_raw = read_batch_file(path, SWEEP_KEYS, "base and studies (or grid / zip / points)")
     for key, value in (raw.get("set") or {}).items():
         set_path(base_raw, str(key), value, source)
     apply_overrides(base_raw, overrides or [], source)

@@ -1,0 +1,37 @@
+"""Files that run a base experiment many times (sweeps, benchmark suites): the file's own
+mapping and the base experiment it names."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from ...errors import ConfigError
+from .yaml_io import read_yaml
+
+
+def read_batch_file(path: Path, keys: set[str], expected: str) -> tuple[dict[str, Any], Path, dict[str, Any]]:
+    """(the file's mapping, its base experiment's path, the base's raw mapping).
+
+    Args:
+        path: the sweep or suite file.
+        keys: the top-level keys the file may hold.
+        expected: what the file should be, in words, for the error when it is not a mapping.
+
+    Raises:
+        ConfigError: not a mapping, an unknown key, no ``base``, or a base that is no mapping.
+    """
+    source = str(path)
+    raw = read_yaml(path)
+    if not isinstance(raw, dict):
+        raise ConfigError(source, "", f"expected a mapping with {expected}")
+    for key in raw:
+        if key not in keys:
+            raise ConfigError(source, str(key), f"unknown key; expected one of {', '.join(sorted(keys))}")
+    if not isinstance(raw.get("base"), str):
+        raise ConfigError(source, "base", "expected the path of a base experiment file")
+    base_path = Path(raw["base"]) if Path(raw["base"]).is_absolute() else path.parent / raw["base"]
+    base_raw = read_yaml(base_path)
+    if not isinstance(base_raw, dict):
+        raise ConfigError(str(base_path), "", "expected a mapping of experiment keys")
+    return raw, base_path, base_raw
