@@ -53,7 +53,6 @@ if TYPE_CHECKING:
     )
 
 
-
 def __getattr__(name: str) -> Any:
     """The library's names, imported on first use (so that the command line starts, and
     answers Ctrl-C, before MuJoCo and mink are loaded)."""
