@@ -134,8 +134,8 @@ def test_rows_are_cached_resumed_and_forced(tmp_path) -> None:
         )
 
 
-def test_a_scene_that_crashes_is_recorded_and_the_suite_carries_on(tmp_path, monkeypatch) -> None:
-    suite = load_suite(write_suite(tmp_path))
+def crash_second_scene(suite, monkeypatch) -> None:
+    """Make the run of the suite's second scene raise (forked workers inherit the patch)."""
     doomed = suite.scenes[1].experiment.trajectory.leg_time
     real = runner.run_experiment
 
@@ -144,7 +144,12 @@ def test_a_scene_that_crashes_is_recorded_and_the_suite_carries_on(tmp_path, mon
             raise RuntimeError("simulated crash")
         return real(experiment, progress)
 
-    monkeypatch.setattr(runner, "run_experiment", flaky)  # forked workers inherit it
+    monkeypatch.setattr(runner, "run_experiment", flaky)
+
+
+def test_a_scene_that_crashes_is_recorded_and_the_suite_carries_on(tmp_path, monkeypatch) -> None:
+    suite = load_suite(write_suite(tmp_path))
+    crash_second_scene(suite, monkeypatch)
     out = tmp_path / "out"
     outcome = run_benchmark(suite, out, workers=2)
     assert len(outcome.results) == 2 and list(outcome.errors.values()) == ["RuntimeError: simulated crash"]
@@ -251,16 +256,7 @@ def test_summary_counts_match_the_rows(tmp_path) -> None:
 
 def test_the_command_exits_3_when_a_scene_failed_and_2_over_budget(tmp_path, monkeypatch, capsys) -> None:
     path = write_suite(tmp_path)
-    suite = load_suite(path)
-    doomed = suite.scenes[1].experiment.trajectory.leg_time
-    real = runner.run_experiment
-
-    def flaky(experiment, progress=None):
-        if experiment.trajectory.leg_time == doomed:
-            raise RuntimeError("simulated crash")
-        return real(experiment, progress)
-
-    monkeypatch.setattr(runner, "run_experiment", flaky)
+    crash_second_scene(load_suite(path), monkeypatch)
     assert main(["benchmark", str(path), "--out", str(tmp_path / "o"), "--workers", "2"]) == 3
     assert "1 scene(s) failed to run" in capsys.readouterr().err
     over = tmp_path / "over"
