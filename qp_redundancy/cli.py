@@ -105,6 +105,11 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--skip-memory", action="store_true", help="do not run long_horizon.yaml for its peak memory (minutes)"
     )
+    bench.add_argument(
+        "--components",
+        action="store_true",
+        help="also time the stages of a weighted and a hierarchical QP tick (kinematics, distances, solve, ...)",
+    )
     subcommand(commands, "experiments", "list the experiments shipped with the package")
     defaults = subcommand(commands, "defaults", "print a controller type's parameters as YAML, ready to paste")
     defaults.add_argument("type", metavar="TYPE", help="a controller type (pseudoinverse, weighted_qp, ...)")
@@ -329,7 +334,7 @@ def _bench(args: argparse.Namespace) -> int:
 
     if args.json is not None and (args.json.suffix != ".json" or args.json.is_dir()):
         raise ConfigError("--json", "--json", f"expected the name of a .json file, got {str(args.json)!r}")
-    result = run_benchmark(args.config, args.ticks, memory=not args.skip_memory)
+    result = run_benchmark(args.config, args.ticks, memory=not args.skip_memory, components=args.components)
     print(format_benchmark(result))
     if args.json:
         write_atomic(args.json, json_text(result))

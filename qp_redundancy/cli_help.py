@@ -61,7 +61,8 @@ examples:
     "bench": """\
 examples:
   qp-redundancy bench                           # tick times of the comparison's controllers
-  qp-redundancy bench compare --ticks 500 --json bench.json""",
+  qp-redundancy bench compare --ticks 500 --json bench.json
+  qp-redundancy bench --components --skip-memory  # also where one QP tick's time goes""",
     "experiments": """\
 examples:
   qp-redundancy experiments                     # then: qp-redundancy run NAME (or sweep NAME)""",

@@ -55,6 +55,7 @@ def test_bench_command_prints_and_writes_every_figure(tmp_path, capsys) -> None:
             expected = "none" if name.startswith("pinv") else "daqp_exact" if "exact" in name else "osqp"
             assert row["solver"] == expected
     assert set(figures["scaling_us"]) == {"2", "8", "32", "128"}
+    assert set(figures["all_near_us"]) == {"2", "32", "128"}
     assert figures["mink_daqp"]["median_us"] > 0
     assert set(figures["exactness_rad_s"]) == {"osqp", "exact"}
     for backend in figures["exactness_rad_s"].values():

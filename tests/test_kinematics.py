@@ -7,6 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from qp_redundancy.control import geometry
 from qp_redundancy.control.kinematics import Kinematics, arm_obstacle_distances
 from qp_redundancy.control.scene import Scene
 
@@ -101,3 +102,74 @@ def test_penetration_is_negative_with_a_gradient_that_separates(scene: Scene) ->
     dq = 1e-4 * measured.gradients[i] / np.linalg.norm(measured.gradients[i])
     kin.update(scene.q0 + dq)
     assert kin.obstacle_distances("obstacle_red").distances[i] > measured.distances[i]
+
+
+def _reference_pairs(kin: Kinematics, cutoff: float) -> tuple[np.ndarray, np.ndarray]:
+    """Distances by one mj_geomDistance per pair and gradients by one mj_jac per pair: the
+    per-pair computation the vectorised one replaces."""
+    scene, model, data = kin.scene, kin.model, kin.data
+    shape = (len(scene.arm_geom_ids), len(scene.obstacle_ids))
+    distances, gradients = np.full(shape, np.inf), np.zeros(shape + (scene.nv,))
+    fromto, jac = np.empty(6), np.zeros((3, scene.nv))
+    for i, arm in enumerate(scene.arm_geom_ids):
+        for j, obstacle in enumerate(scene.obstacle_ids.values()):
+            d = mujoco.mj_geomDistance(model, data, int(arm), int(obstacle), cutoff, fromto)
+            if d >= cutoff - 1e-12:
+                continue
+            distances[i, j] = d
+            gap = fromto[:3] - fromto[3:]
+            if np.linalg.norm(gap) < 1e-12:
+                continue
+            normal = gap / np.linalg.norm(gap) * (1.0 if d >= 0 else -1.0)
+            mujoco.mj_jac(model, data, jac, None, fromto[:3], int(model.geom_bodyid[arm]))
+            gradients[i, j] = normal @ jac
+    return distances, gradients
+
+
+@pytest.mark.parametrize("vectorised_from", [0, geometry.VECTORISED_MIN_PAIRS])
+@pytest.mark.parametrize("radius", [0.03, 0.07, 0.2])
+def test_vectorised_distances_match_one_query_per_pair(
+    scene: Scene, radius: float, vectorised_from: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The vectorised pass (closed-form capsule-cylinder pairs, the mj_geomDistance fallback
+    for caps, penetration and the base's cylinder, every gradient from the chain Jacobian,
+    forced with ``vectorised_from`` 0) and the per-pair path of a typical tick, against one
+    MuJoCo query per pair at random configurations:
+    distances within 1e-9 m, gradients within 1e-5 m/rad away from contact (MuJoCo's witness
+    points come from its convex solver, good to about 1e-6 m; the gradients' agreement with
+    finite differences is tested above)."""
+    monkeypatch.setattr(geometry, "VECTORISED_MIN_PAIRS", vectorised_from)
+    scene.move_obstacle("obstacle_red", [0.35, 0.12, 0.4], radius)
+    scene.move_obstacle("obstacle_green", [0.35, -0.15, 0.2], radius)
+    rng = np.random.default_rng(4)
+    kin = kinematics_at(scene, scene.q0, cutoff=0.5)
+    penetrating = served = 0
+    for _ in range(60):
+        q = scene.q0 + rng.normal(scale=0.4, size=scene.nv)
+        kin.update(q)
+        distances, gradients, _ = kin._all_obstacle_distances()
+        ref_distances, ref_gradients = _reference_pairs(kin, 0.5)
+        np.testing.assert_array_equal(np.isfinite(distances), np.isfinite(ref_distances))
+        near = np.isfinite(distances)
+        np.testing.assert_allclose(distances[near], ref_distances[near], atol=1e-9, rtol=0)
+        penetrating += int((distances[near] < 0).sum())
+        i, j = np.nonzero(kin.distance_lower_bounds() < 0.5)
+        closed = kin.geometry.closed_form[i, j]
+        served += int(kin.geometry.capsule_cylinder_side(kin.data, i[closed], j[closed])[3].sum())
+        clear = near & (ref_distances > 1e-3)
+        np.testing.assert_allclose(gradients[clear], ref_gradients[clear], atol=1e-5, rtol=0)
+    assert penetrating > 0  # the fallback's penetration branch was exercised
+    if vectorised_from == 0:
+        assert served > 0  # the closed form gave some of the distances compared
+
+
+def test_chain_jacobian_matches_mj_jac(scene: Scene) -> None:
+    rng = np.random.default_rng(5)
+    kin = kinematics_at(scene, scene.q0 + rng.normal(scale=0.5, size=scene.nv))
+    bodies = rng.integers(1, scene.model.nbody, size=20)
+    points = rng.normal(scale=0.5, size=(20, 3))
+    jacobians = kin.geometry.chain.point_jacobians(kin.data, points, bodies)
+    expected = np.zeros((3, scene.nv))
+    for k in range(20):
+        mujoco.mj_jac(kin.model, kin.data, expected, None, points[k], int(bodies[k]))
+        np.testing.assert_allclose(jacobians[k], expected, atol=1e-12)

@@ -9,6 +9,7 @@ import mink
 import mujoco
 import numpy as np
 
+from .geometry import ArmObstacleGeometry
 from .scene import Scene
 
 # mj_geomDistance returns its cut-off when two geoms are farther apart than it.
@@ -69,16 +70,12 @@ class Kinematics:
         self.configuration = configuration
         self.distance_cutoff = float(distance_cutoff)
         self._cache: dict[object, object] = {}
-        self._cached_q = configuration.data.qpos.copy()
-        self._fromto = np.empty(6)
+        self._cached_q = configuration.data.qpos.tobytes()
         self._pair_shape = (len(scene.arm_geom_ids), len(scene.obstacle_ids))
-        self._jacobians = np.zeros(self._pair_shape + (3, scene.nv))
         self._arm_array = np.asarray(scene.arm_geom_ids, dtype=int)
-        self._arm_list = [int(g) for g in scene.arm_geom_ids]
-        self._arm_bodies = [int(scene.model.geom_bodyid[g]) for g in scene.arm_geom_ids]
         self._arm_rbound = scene.model.geom_rbound[scene.arm_geom_ids][:, None]
         self._obstacle_array = np.array(list(scene.obstacle_ids.values()), dtype=int)
-        self._obstacle_list = [int(g) for g in scene.obstacle_ids.values()]
+        self.geometry = ArmObstacleGeometry(scene.model, self._arm_array, self._obstacle_array)
         self._obstacle_column = {name: j for j, name in enumerate(scene.obstacle_ids)}
         self._boxes_version = -1
         self._boxes: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 3)), np.zeros((0, 3)))
@@ -99,7 +96,7 @@ class Kinematics:
         """Run forward kinematics at ``q`` and invalidate the cache."""
         self.configuration.update(q)
         self._cache.clear()
-        self._cached_q[:] = self.configuration.data.qpos
+        self._cached_q = self.configuration.data.qpos.tobytes()
 
     def at(self, configuration: mink.Configuration) -> Kinematics:
         """The cache, made valid for ``configuration``: the one mink hands a task or limit.
@@ -110,13 +107,16 @@ class Kinematics:
         another configuration of the same model), it is cleared and rebound, so a value is
         never stale. ``configuration.update`` has already run forward kinematics.
         """
+        # The positions' bytes: one comparison of a short string, a tenth of np.array_equal's
+        # cost (tasks ask several times per tick).
+        qpos = configuration.data.qpos.tobytes()
         if configuration is not self.configuration:
             self.configuration = configuration
             self._cache.clear()
-            self._cached_q[:] = configuration.data.qpos
-        elif not np.array_equal(configuration.data.qpos, self._cached_q):
+            self._cached_q = qpos
+        elif qpos != self._cached_q:
             self._cache.clear()
-            self._cached_q[:] = configuration.data.qpos
+            self._cached_q = qpos
         return self
 
     def ee_position(self) -> np.ndarray:
@@ -175,31 +175,25 @@ class Kinematics:
         """(D, grad D, drift) for every arm geom and obstacle at once: D (n_arm, n_obs) signed
         distances (+inf beyond the cut-off), grad D (n_arm, n_obs, nv), drift (n_arm, n_obs).
 
-        With p1 the closest point on the arm geom, p2 that on the obstacle and
-        n = (p2 - p1) / |p2 - p1|, d' = n^T (v_obstacle - J_p1 qdot) for d >= 0: the gradient
-        is -n^T J_p1 and the obstacle's translation adds the drift n^T v_obstacle (obstacles
-        belong to the world body and are moved by the loop). In penetration MuJoCo's points
-        swap roles and both signs flip, as in mink's collision limit. Also returns the drift.
+        With p1 the closest point on the arm geom and n the unit direction from the obstacle
+        to it (:meth:`~qp_redundancy.control.geometry.ArmObstacleGeometry.measure`, closed form for
+        capsule-cylinder pairs), d' = n^T (J_p1 qdot - v_obstacle): the gradient is n^T J_p1
+        (every pair's Jacobian at once, :class:`~qp_redundancy.control.geometry.ChainJacobian`)
+        and the obstacle's translation adds the drift -n^T v_obstacle (obstacles belong to
+        the world body and are moved by the loop). No Python loop runs over the pairs but
+        for the uncommon ones ``mj_geomDistance`` measures.
         """
         key = "distances"
         if key not in self._cache:
-            model, data = self.model, self.data
             distances = np.full(self._pair_shape, np.inf)
             directions = np.zeros(self._pair_shape + (3,))
-            jacobians, fromto, cutoff = self._jacobians, self._fromto, self.distance_cutoff
-            for i, j in np.argwhere(self.distance_lower_bounds() < cutoff).tolist():
-                dist = geom_distance(model, data, self._arm_list[i], self._obstacle_list[j], cutoff, fromto)
-                if dist == np.inf:
-                    continue
-                distances[i, j] = dist
-                x1, y1, z1, x2, y2, z2 = fromto.tolist()
-                norm = ((x2 - x1) ** 2 + (y2 - y1) ** 2 + (z2 - z1) ** 2) ** 0.5
-                if norm < 1e-12:  # touching exactly: no defined direction this tick
-                    continue
-                scale = (-1.0 if dist >= 0 else 1.0) / norm
-                directions[i, j] = ((x2 - x1) * scale, (y2 - y1) * scale, (z2 - z1) * scale)
-                mujoco.mj_jac(model, data, jacobians[i, j], None, fromto[:3], self._arm_bodies[i])
-            gradients = np.einsum("ijk,ijkv->ijv", directions, jacobians)
+            gradients = np.zeros(self._pair_shape + (self.scene.nv,))
+            i, j = np.nonzero(self.distance_lower_bounds() < self.distance_cutoff)
+            pairs = self.geometry.measure(self.data, i, j, self.distance_cutoff)
+            i, j = i[pairs.index], j[pairs.index]
+            distances[i, j] = pairs.distances
+            directions[i, j] = pairs.directions
+            gradients[i, j] = pairs.gradients
             velocities = self.scene.obstacle_velocities
             if velocities:
                 rates = np.array([velocities.get(name, np.zeros(3)) for name in self.scene.obstacle_ids])

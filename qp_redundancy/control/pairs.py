@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from .kinematics import Kinematics, geom_distance
@@ -20,10 +19,6 @@ from .scene import Scene
 # typical tick moves the arm's points by well under 2 cm. It serves soft objectives only; a
 # hard check that needs every pair uses :func:`lever_bound_m` instead.
 REACH_MARGIN_M = 0.02
-# mj_geomDistance returns its cut-off itself for pairs farther apart than it.
-_FAR_TOLERANCE_M = 1e-12
-# Closest points closer than this (m) define no direction: the pair's gradient is left zero.
-_TOUCHING_M = 1e-12
 
 
 @dataclass(frozen=True)
@@ -69,43 +64,19 @@ def measure_pairs(kinematics: Kinematics, reach_m: float) -> PairSet:
     Returns:
         The pairs in range (possibly none).
     """
-    model, data, scene = kinematics.model, kinematics.data, kinematics.scene
-    nv = scene.nv
-    candidates = np.argwhere(kinematics.distance_lower_bounds() < reach_m).tolist()
-    arm_ids = scene.arm_geom_ids
-    obstacle_ids = list(scene.obstacle_ids.values())
-    fromto = np.empty((len(candidates), 6))
-    kept: list[int] = []
-    distances: list[float] = []
-    geoms: list[tuple[int, int]] = []
-    for k, (i, j) in enumerate(candidates):
-        arm, obstacle = int(arm_ids[i]), int(obstacle_ids[j])
-        d = mujoco.mj_geomDistance(model, data, arm, obstacle, reach_m, fromto[k])
-        if d < reach_m - _FAR_TOLERANCE_M:
-            kept.append(k)
-            distances.append(d)
-            geoms.append((arm, obstacle))
-    if not kept:
-        return PairSet.empty(nv)
-    d = np.array(distances)
-    points = fromto[kept]
-    direction = points[:, 3:] - points[:, :3]
-    norm = np.sqrt(np.einsum("ij,ij->i", direction, direction))
-    scale = np.divide(np.where(d >= 0, -1.0, 1.0), norm, out=np.zeros_like(norm), where=norm > _TOUCHING_M)
-    direction *= scale[:, None]
-    jacobians = np.empty((len(kept), 3, nv))
-    body = model.geom_bodyid
-    for n, (arm, _) in enumerate(geoms):
-        mujoco.mj_jac(model, data, jacobians[n], None, points[n, :3], int(body[arm]))
-    gradients = np.einsum("ij,ijk->ik", direction, jacobians)
-    drift = np.zeros(len(kept))
+    data, scene = kinematics.data, kinematics.scene
+    i, j = np.nonzero(kinematics.distance_lower_bounds() < reach_m)
+    geometry = kinematics.geometry
+    measured = geometry.measure(data, i, j, reach_m)
+    if not len(measured.index):
+        return PairSet.empty(scene.nv)
+    arm, obstacles = geometry.arm[i[measured.index]], geometry.obstacles[j[measured.index]]
+    drift = np.zeros(len(arm))
     if scene.obstacle_velocities:
         names = {gid: name for name, gid in scene.obstacle_ids.items()}
-        for n, (_, obstacle) in enumerate(geoms):
-            velocity = scene.obstacle_velocities.get(names[obstacle])
-            if velocity is not None:
-                drift[n] = -float(direction[n] @ velocity)
-    return PairSet(d, gradients, drift, np.array(geoms, dtype=int))
+        rates = np.array([scene.obstacle_velocities.get(names[int(g)], np.zeros(3)) for g in obstacles])
+        drift = -np.einsum("ij,ij->i", measured.directions, rates)
+    return PairSet(measured.distances, measured.gradients, drift, np.stack([arm, obstacles], axis=1))
 
 
 def closest_distance(kinematics: Kinematics, cutoff_m: float = 10.0) -> float:

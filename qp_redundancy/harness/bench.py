@@ -34,6 +34,7 @@ from ..errors import ConfigError
 from .config import Experiment, load_experiment
 from .exactness import exactness
 from .runner import build_scene, build_trajectory, run_experiment
+from .tick_components import format_components, tick_components
 
 # The naive path solves with the same OSQP settings, from a cold start every tick.
 NAIVE_SETTINGS = {k: v for k, v in DEFAULT_SETTINGS.items() if k != "warm_starting"}
@@ -167,17 +168,33 @@ def extra_cylinder_positions(count: int) -> list[list[float]]:
     return [[1.5 * math.cos(a), 1.5 * math.sin(a), 0.4] for a in angles]
 
 
-def scaling_run(experiment: Experiment, params: WeightedQpParams, ticks: int) -> dict[str, float]:
-    """Median weighted-QP tick with 2, 8, 32 and 128 obstacles, one soft distance task
+# The worst case: the distance task's reach covers the whole workspace, so that every
+# arm-obstacle pair is measured exactly and is a row of the QP on every tick.
+ALL_NEAR_REACH_M = 3.0
+ALL_NEAR_COUNTS = (2, 32, 128)
+
+
+def scaling_run(
+    experiment: Experiment,
+    params: WeightedQpParams,
+    ticks: int,
+    counts: tuple[int, ...] = SCALING_COUNTS,
+    reach_m: float | None = None,
+) -> dict[str, float]:
+    """Median weighted-QP tick with ``counts`` obstacles, one soft distance task
     (``obstacle: '*'``) covering them all in place of the per-obstacle ones, the loops
-    interleaved tick by tick."""
+    interleaved tick by tick; ``reach_m`` replaces the task's activation distance (the
+    worst case: :data:`ALL_NEAR_REACH_M`, every pair near)."""
     runs: list[tuple[str, Controller[Any], np.ndarray, list[float]]] = []
     template = params.tasks.get("avoid_red", ObstacleDistanceSpec(obstacle="obstacle_red"))
     scaled = copy.deepcopy(params)
     for name in [n for n, spec in scaled.tasks.items() if isinstance(spec, ObstacleDistanceSpec)]:
         del scaled.tasks[name]
-    scaled.tasks["avoid_all"] = ObstacleDistanceSpec(**{**vars(template), "obstacle": "*"})
-    for count in SCALING_COUNTS:
+    fields = {**vars(template), "obstacle": "*"}
+    if reach_m is not None:
+        fields["activation_distance"] = reach_m
+    scaled.tasks["avoid_all"] = ObstacleDistanceSpec(**fields)
+    for count in counts:
         scene = Scene.with_extra_cylinders(experiment.scene_path, extra_cylinder_positions(count - 2))
         scene.apply_obstacles({n: {"pos": o.pos, "radius": o.radius} for n, o in experiment.obstacles.items()})
         own = copy.deepcopy(scaled)
@@ -219,10 +236,14 @@ def long_horizon_peak_rss_mb() -> float:
 
 
 def run_benchmark(
-    config: str | Path = "experiments/compare.yaml", ticks: int | None = None, memory: bool = True
+    config: str | Path = "experiments/compare.yaml",
+    ticks: int | None = None,
+    memory: bool = True,
+    components: bool = False,
 ) -> dict[str, Any]:
     """Every figure of the benchmark, as a JSON-ready mapping (``memory``: also run the long
-    horizon for its peak memory, a few minutes)."""
+    horizon for its peak memory, a few minutes; ``components``: also the stages of one
+    weighted and one hierarchical tick, :mod:`.tick_components`)."""
     experiment = load_experiment(config)
     driver = _driver_name(experiment)
     total_ticks = int(round(build_trajectory(experiment).duration / experiment.dt)) + 1
@@ -245,6 +266,7 @@ def run_benchmark(
         None,
     )
     scaling = scaling_run(experiment, driver_params, min(ticks, 600))
+    all_near = scaling_run(experiment, driver_params, min(ticks, 300), ALL_NEAR_COUNTS, ALL_NEAR_REACH_M)
     # The exact reference is quadprog, a test extra: without it there are no exactness figures.
     exact = (
         exactness(
@@ -281,10 +303,19 @@ def run_benchmark(
         "mink_daqp": {"median_us": timings["mink_daqp"].median_us, "p99_us": timings["mink_daqp"].p99_us},
         "naive_max_deviation_rad_s": deviation,
         "scaling_us": scaling,
+        "all_near_us": all_near,
         "compare_wall_s": wall,
         "compare_ticks": total_ticks,
         "exactness_rad_s": exact,
         "long_horizon_peak_rss_mb": long_horizon_peak_rss_mb() if memory else None,
+        "components_us": (
+            {
+                name: tick_components(experiment, name, ticks)
+                for name in [driver, *([hierarchical] if hierarchical else [])]
+            }
+            if components
+            else None
+        ),
     }
     weighted = timings[driver].median_us
     ratios = {
@@ -340,6 +371,8 @@ def format_benchmark(result: dict[str, Any]) -> str:
         f"persistent vs naive joint velocities: max |difference| {result['naive_max_deviation_rad_s']:.2e} rad/s",
         "scaling (weighted QP, one distance task covering every obstacle), median tick: "
         + ", ".join(f"{k} obstacles {v:.1f} us" for k, v in result["scaling_us"].items()),
+        f"worst case (every arm-obstacle pair near: the distance task's reach {ALL_NEAR_REACH_M:g} m), median tick: "
+        + ", ".join(f"{k} obstacles {v:.1f} us" for k, v in result["all_near_us"].items()),
         f"comparison experiment wall time ({result['compare_ticks']} ticks per controller, metrics included): "
         f"{result['compare_wall_s']:.2f} s",
         "max |qdot - qdot_exact| over every tick (weighted and hierarchical QP; binding: velocity_limit 0.3 rad/s): "
@@ -350,6 +383,14 @@ def format_benchmark(result: dict[str, Any]) -> str:
         ),
         "long_horizon.yaml peak resident memory: " + ("not measured" if memory is None else f"{memory:.0f} MB"),
         "",
+    ]
+    if result.get("components_us"):
+        lines += [
+            "where one tick goes (each controller on its own loop):",
+            format_components(result["components_us"]),
+            "",
+        ]
+    lines += [
         "targets (ratios of medians from this run):",
     ]
     for target in result["targets"].values():

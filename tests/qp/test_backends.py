@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from qp_redundancy.control.qp import OsqpBackend, QpsolversBackend, make_backend
+from qp_redundancy.control.qp.base import QpProblem
 
 
 def random_problem(rng, n=7, m_ineq=6, m_eq=2):
@@ -52,3 +55,39 @@ def test_infeasible_problem_is_a_failure_not_an_exception() -> None:
 def test_unknown_solver_is_refused() -> None:
     with pytest.raises(ValueError, match="not installed"):
         make_backend("no_such_solver")
+
+
+def _elementwise_finite(problem: QpProblem) -> bool:
+    """The definition, entry by entry."""
+    for matrix in (problem.P, problem.q, problem.G, problem.A, problem.b, problem.B):
+        if matrix is not None and not all(np.isfinite(v) for v in np.ravel(matrix)):
+            return False
+    for upper in (problem.h, problem.ub):
+        if upper is not None and any(np.isnan(v) or v == -np.inf for v in upper):
+            return False
+    return problem.lb is None or not any(np.isnan(v) or v == np.inf for v in problem.lb)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.sampled_from(["P", "q", "G", "h", "A", "b", "lb", "ub", "B", None]),
+    st.sampled_from([np.nan, np.inf, -np.inf, 1e308]),
+)
+def test_finiteness_check_matches_its_elementwise_definition(seed: int, field: str | None, value: float) -> None:
+    """The one-reduction-per-array check agrees with the entry-by-entry rule on problems
+    with one entry spoilt (or none), open-sided infinite bounds included."""
+    rng = np.random.default_rng(seed)
+    P, q, G, h, A, b, lb, ub = random_problem(rng)
+    arrays = {"P": P, "q": q, "G": G, "h": h, "A": A, "b": b, "lb": lb, "ub": ub, "B": rng.normal(size=(3, 7))}
+    arrays["lb"] = np.concatenate([arrays["lb"], [-np.inf]])[: len(lb)]
+    arrays["ub"][1] = np.inf
+    if field is not None:
+        target = arrays[field]
+        target.flat[int(rng.integers(target.size))] = value
+    problem = QpProblem(**arrays)
+    expected = _elementwise_finite(problem)
+    if value == 1e308 and field is not None:  # finite but may overflow a sum: refusing it is allowed
+        assert problem.is_finite() in (expected, False)
+    else:
+        assert problem.is_finite() == expected

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import abc
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,14 +50,23 @@ class QpProblem:
         return self.P, self.q, self.G, self.h, self.A, self.b, self.lb, self.ub, self.B
 
     def is_finite(self) -> bool:
-        """Matrices and vectors finite; bounds may be infinite on their open side only."""
+        """Matrices and vectors finite; bounds may be infinite on their open side only.
+
+        One reduction per array: a sum is finite only if every term is (NaN and +-inf
+        propagate; finite data near 1e308 that overflows is refused too, as it should be),
+        and min/max propagate NaN, so min(h) > -inf holds exactly when h has neither NaN
+        nor -inf."""
+        total = 0.0
         for matrix in (self.P, self.q, self.G, self.A, self.b, self.B):
-            if matrix is not None and not np.isfinite(matrix).all():
-                return False
+            if matrix is not None:
+                total += float(matrix.sum())
+        if not math.isfinite(total):
+            return False
         for upper in (self.h, self.ub):
-            if upper is not None and (np.isnan(upper).any() or (upper == -np.inf).any()):
+            if upper is not None and upper.size and not float(upper.min()) > -math.inf:
                 return False
-        return self.lb is None or not (np.isnan(self.lb).any() or (self.lb == np.inf).any())
+        lower = self.lb
+        return lower is None or not lower.size or float(lower.max()) < math.inf
 
 
 class QpBackend(abc.ABC):

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 import osqp
 import scipy.sparse as sp
+from scipy.linalg import lapack
 
 from .base import QpBackend, QpProblem, QpSolution, checked
 from .daqp_ import DaqpBackend
@@ -217,6 +218,8 @@ class OsqpBackend(QpBackend):
         C, l, u, n = self._C, self._l, self._u, len(q)
         upper = y > ACTIVE_MULTIPLIER
         lower = y < -ACTIVE_MULTIPLIER
+        if not self._has_equality and not (upper.any() or lower.any()):
+            return self._unconstrained(P, q)
         active = np.flatnonzero(upper | lower | self._equality)
         k = len(active)
         K, rhs = self._kkt[: n + k, : n + k], self._kkt_rhs[: n + k]
@@ -227,9 +230,8 @@ class OsqpBackend(QpBackend):
         K[n:, n:] = 0.0
         rhs[:n] = -q
         rhs[n:] = np.where(upper[active], u[active], l[active])
-        try:
-            solution = np.linalg.solve(K, rhs)
-        except np.linalg.LinAlgError:  # dependent active rows: a degenerate vertex
+        _, _, solution, info = lapack.dgesv(K, rhs)
+        if info != 0:  # dependent active rows: a degenerate vertex
             return None
         # A near-singular system solves inexactly: its residual tells.
         if np.abs(K @ solution - rhs).max() > REFINE_TOLERANCE * (1.0 + np.abs(rhs).max()):
@@ -244,6 +246,25 @@ class OsqpBackend(QpBackend):
         sides -= lower[active]
         sides[self._equality[active]] = 0.0
         if (solution[n:] * sides).min(initial=0.0) < -REFINE_TOLERANCE * (1.0 + np.abs(solution[n:]).max(initial=0.0)):
+            return None
+        return candidate
+
+    def _unconstrained(self, P: np.ndarray, q: np.ndarray) -> np.ndarray | None:
+        """The minimiser when no row is active: P x = -q, accepted if it meets every row.
+
+        The common tick, where no bound binds, costs one small solve and one product instead
+        of the KKT system's assembly; the checks are those of :meth:`_refine`."""
+        # LAPACK's Cholesky solve directly (numpy's wrapper costs four times the solve); a
+        # P that is not positive definite (no damping) leaves it to the general path.
+        _, candidate, info = lapack.dposv(P, -q)
+        if info != 0:
+            return None
+        residual = P @ candidate
+        residual += q
+        if max(residual.max(), -residual.min()) > REFINE_TOLERANCE * (1.0 + max(q.max(), -q.min())):
+            return None
+        value = self._C @ candidate
+        if (value - self._u).max() > REFINE_TOLERANCE or (self._l - value).max() > REFINE_TOLERANCE:
             return None
         return candidate
 
@@ -262,6 +283,7 @@ class OsqpBackend(QpBackend):
         self._triu = upper_triangle_order(n)
         self._equality = np.zeros(m, dtype=bool)
         self._equality[m_box + m_ineq :] = True
+        self._has_equality = bool(m_eq)
         self._kkt = np.zeros((n + m, n + m))  # the refinement's KKT system, its leading block used
         self._kkt_rhs = np.zeros(n + m)
         self._sides = np.zeros(m)
