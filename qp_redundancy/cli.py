@@ -105,11 +105,7 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--skip-memory", action="store_true", help="do not run long_horizon.yaml for its peak memory (minutes)"
     )
-    bench.add_argument(
-        "--components",
-        action="store_true",
-        help="also time the stages of a weighted and a hierarchical QP tick (kinematics, distances, solve, ...)",
-    )
+    bench.add_argument("--components", action="store_true", help="also time the stages of one QP tick")
     subcommand(commands, "experiments", "list the experiments shipped with the package")
     defaults = subcommand(commands, "defaults", "print a controller type's parameters as YAML, ready to paste")
     defaults.add_argument("type", metavar="TYPE", help="a controller type (pseudoinverse, weighted_qp, ...)")

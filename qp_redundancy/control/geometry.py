@@ -15,7 +15,9 @@ case where every obstacle is near).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -94,7 +96,7 @@ class ArmObstacleGeometry:
         self.bodies = model.geom_bodyid[self.arm].astype(int)
         self.chain = ChainJacobian(model)
         self._fromto = np.empty(6)
-        self._jacobian = np.zeros((3, model.nv))
+        self._dense_jacobians: np.ndarray | None = None
 
     def capsule_cylinder_side(
         self, data: mujoco.MjData, i: np.ndarray, j: np.ndarray
@@ -170,30 +172,68 @@ class ArmObstacleGeometry:
         gradients = self.chain.gradients(data, points[near], self.bodies[i[near]], normals[near])
         return PairGeometry(near, d[near], points[near], normals[near], gradients)
 
+    def measure_dense(
+        self, data: mujoco.MjData, i: np.ndarray, j: np.ndarray, cutoff_m: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`measure` as (n_arm, n_obs) matrices: distances (+inf for the pairs not
+        measured or beyond ``cutoff_m``), directions (n_arm, n_obs, 3) and gradients
+        (n_arm, n_obs, nv), zero for those pairs."""
+        shape = self.closed_form.shape
+        d, normals = np.full(shape, np.inf), np.zeros(shape + (3,))
+        if len(i) >= VECTORISED_MIN_PAIRS:
+            pairs = self.measure(data, i, j, cutoff_m)
+            near_i, near_j = i[pairs.index], j[pairs.index]
+            gradients = np.zeros(shape + (self.model.nv,))
+            d[near_i, near_j], normals[near_i, near_j] = pairs.distances, pairs.directions
+            gradients[near_i, near_j] = pairs.gradients
+            return d, normals, gradients
+        if self._dense_jacobians is None:
+            self._dense_jacobians = np.zeros(shape + (3, self.model.nv))
+        # Written in place, pair by pair; a stale Jacobian of a pair not measured this tick
+        # meets a zero direction, so its gradient is zero.
+        self._each(data, list(zip(i.tolist(), j.tolist())), i, j, cutoff_m, d, None, normals, self._dense_jacobians)
+        return d, normals, np.einsum("ijk,ijkv->ijv", normals, self._dense_jacobians)
+
     def _measure_each(self, data: mujoco.MjData, i: np.ndarray, j: np.ndarray, cutoff_m: float) -> PairGeometry:
         """One ``mj_geomDistance`` and one ``mj_jac`` per pair (see :meth:`measure`)."""
-        model, fromto, count = self.model, self._fromto, len(i)
-        d = np.full(count, np.inf)
-        points = np.zeros((count, 3))
-        normals = np.zeros((count, 3))
-        jacobians = np.zeros((count, 3, model.nv))
-        pairs = zip(self.arm[i].tolist(), self.obstacles[j].tolist(), self.bodies[i].tolist())
-        for k, (arm, obstacle, body) in enumerate(pairs):
-            dist = mujoco.mj_geomDistance(model, data, arm, obstacle, cutoff_m, fromto)
-            if dist >= cutoff_m - _FAR_TOLERANCE_M:
-                continue
-            d[k] = dist
-            x1, y1, z1, x2, y2, z2 = fromto.tolist()
-            points[k] = x1, y1, z1
-            norm = ((x1 - x2) ** 2 + (y1 - y2) ** 2 + (z1 - z2) ** 2) ** 0.5
-            if norm > _TOUCHING_M:
-                scale = (1.0 if dist >= 0 else -1.0) / norm
-                normals[k] = (x1 - x2) * scale, (y1 - y2) * scale, (z1 - z2) * scale
-            mujoco.mj_jac(model, data, jacobians[k], None, points[k], body)
+        count = len(i)
+        d, points, normals = np.full(count, np.inf), np.zeros((count, 3)), np.zeros((count, 3))
+        jacobians = np.zeros((count, 3, self.model.nv))
+        self._each(data, range(count), i, j, cutoff_m, d, points, normals, jacobians)
         near = np.flatnonzero(d < cutoff_m)
         normals = normals[near]
         gradients = np.einsum("ik,ikv->iv", normals, jacobians[near])
         return PairGeometry(near, d[near], points[near], normals, gradients)
+
+    def _each(
+        self,
+        data: mujoco.MjData,
+        slots: Iterable[Any],
+        i: np.ndarray,
+        j: np.ndarray,
+        cutoff_m: float,
+        d: np.ndarray,
+        points: np.ndarray | None,
+        normals: np.ndarray,
+        jacobians: np.ndarray,
+    ) -> None:
+        """Pair k measured by MuJoCo into entry ``slots[k]`` of the output arrays (left as
+        they are for a pair beyond ``cutoff_m``)."""
+        model, fromto = self.model, self._fromto
+        pairs = zip(slots, self.arm[i].tolist(), self.obstacles[j].tolist(), self.bodies[i].tolist())
+        for slot, arm, obstacle, body in pairs:
+            dist = mujoco.mj_geomDistance(model, data, arm, obstacle, cutoff_m, fromto)
+            if dist >= cutoff_m - _FAR_TOLERANCE_M:
+                continue
+            d[slot] = dist
+            x1, y1, z1, x2, y2, z2 = fromto.tolist()
+            if points is not None:
+                points[slot] = x1, y1, z1
+            norm = ((x1 - x2) ** 2 + (y1 - y2) ** 2 + (z1 - z2) ** 2) ** 0.5
+            if norm > _TOUCHING_M:
+                scale = (1.0 if dist >= 0 else -1.0) / norm
+                normals[slot] = (x1 - x2) * scale, (y1 - y2) * scale, (z1 - z2) * scale
+            mujoco.mj_jac(model, data, jacobians[slot], None, fromto[:3], body)
 
 
 class ChainJacobian:

@@ -185,15 +185,8 @@ class Kinematics:
         """
         key = "distances"
         if key not in self._cache:
-            distances = np.full(self._pair_shape, np.inf)
-            directions = np.zeros(self._pair_shape + (3,))
-            gradients = np.zeros(self._pair_shape + (self.scene.nv,))
             i, j = np.nonzero(self.distance_lower_bounds() < self.distance_cutoff)
-            pairs = self.geometry.measure(self.data, i, j, self.distance_cutoff)
-            i, j = i[pairs.index], j[pairs.index]
-            distances[i, j] = pairs.distances
-            directions[i, j] = pairs.directions
-            gradients[i, j] = pairs.gradients
+            distances, directions, gradients = self.geometry.measure_dense(self.data, i, j, self.distance_cutoff)
             velocities = self.scene.obstacle_velocities
             if velocities:
                 rates = np.array([velocities.get(name, np.zeros(3)) for name in self.scene.obstacle_ids])

@@ -140,9 +140,19 @@ class HierarchicalQpController(QpController[HierarchicalQpParams]):
         self.levels = [self.stack.split(level) for level in self.params.levels or []]
         self.backends = [self.make_backend() for _ in self.levels]
         self._eye = np.eye(scene.nv)
+        self._arrays: dict[tuple[int, int, int], LevelArrays] = {}
 
     def __call__(self, state: State, reference: Reference) -> np.ndarray:
         return self.solve_levels(state, reference)[-1]
+
+    def _level_arrays(self, index: int, n: int, rows: int) -> LevelArrays:
+        """Level ``index``'s arrays for n variables and ``rows`` inequality rows, allocated
+        once per shape and rewritten in place on every tick."""
+        arrays = self._arrays.get((index, n, rows))
+        if arrays is None:
+            arrays = LevelArrays.allocate(len(self._eye), n, rows)
+            self._arrays[(index, n, rows)] = arrays
+        return arrays
 
     def solve_levels(self, state: State, reference: Reference) -> list[np.ndarray]:
         """Qdot after each level (the last is the command); stops at a failed level."""
@@ -166,33 +176,41 @@ class HierarchicalQpController(QpController[HierarchicalQpParams]):
             first = index == 0  # N = I and dq = 0: no change of variables yet
             n_slack = 0 if h_k is None else len(h_k)
             n = nv + n_slack
-            P = np.zeros((n, n))
-            q = np.zeros(n)
-            P.flat[: nv * n : n + 1] = self.params.damping
+            arrays = self._level_arrays(index, n, sum(len(G) for G in kept_G) + n_slack)
+            P, q = arrays.P, arrays.q
             if tasks:
                 W, w, mu = stack_residuals(tasks, configuration)
                 WN = W if first else W @ N
-                P[:nv, :nv] += WN.T @ WN
-                P.flat[: nv * n : n + 1] += mu
+                np.matmul(WN.T, WN, out=P[:nv, :nv])
+                P.flat[: nv * n : n + 1] += self.params.damping + mu
                 q[:nv] = -(w @ WN) if first else -((w - W @ dq) @ WN)
+            else:
+                P[:nv, :nv] = 0.0
+                P.flat[: nv * n : n + 1] = self.params.damping
+                q[:nv] = 0.0
             # The joint box lb <= dq + N z <= ub (a plain box on the first level, two-sided
-            # rows N after), then the kept inequalities and this level's own.
-            rows = [G if first else G @ N for G in kept_G]
-            bounds = [h if first else h - G @ dq for G, h in zip(kept_G, kept_h)]
-            box_rows, box_lb, box_ub = (None if first else N), lb - dq, ub - dq
+            # rows N after), then the kept inequalities and this level's own, each written
+            # into the level's rows (their slack columns stay zero).
+            G, h, row = arrays.G, arrays.h, 0
+            for G_j, h_j in zip(kept_G, kept_h):
+                rows = slice(row, row + len(G_j))
+                G[rows, :nv] = G_j if first else G_j @ N
+                h[rows] = h_j if first else h_j - G_j @ dq
+                row += len(G_j)
             if G_k is not None and h_k is not None:
                 P.flat[nv * n + nv :: n + 1] = self.params.slack_cost
-                rows = [np.hstack([R, np.zeros((len(R), n_slack))]) for R in rows]
-                rows.append(np.hstack([G_k if first else G_k @ N, -np.eye(n_slack)]))
-                bounds.append(h_k if first else h_k - G_k @ dq)
-                if first:
-                    box_lb = np.concatenate([box_lb, np.full(n_slack, -np.inf)])
-                    box_ub = np.concatenate([box_ub, np.full(n_slack, np.inf)])
-                else:
-                    box_rows = np.hstack([N, np.zeros((nv, n_slack))])
-            G = np.vstack(rows) if rows else None
-            h = np.concatenate(bounds) if bounds else None
-            solution = backend.solve(P, q, G, h, lb=box_lb, ub=box_ub, B=box_rows)
+                G[row:, :nv] = G_k if first else G_k @ N
+                h[row:] = h_k if first else h_k - G_k @ dq
+            box_lb, box_ub = arrays.box_lb, arrays.box_ub
+            np.subtract(lb, dq, out=box_lb[:nv])
+            np.subtract(ub, dq, out=box_ub[:nv])
+            box_rows = None
+            if not first:
+                box_rows = arrays.box_rows
+                box_rows[:, :nv] = N
+            solution = backend.solve(
+                P, q, G if len(G) else None, h if len(h) else None, lb=box_lb, ub=box_ub, B=box_rows
+            )
             x = solution.x
             if not solution.found or x is None:
                 fallback = "zero velocity" if index == 0 else f"level {index} solution"
@@ -215,3 +233,35 @@ class HierarchicalQpController(QpController[HierarchicalQpParams]):
                 N = np.zeros((nv, nv))
                 N[:, :free] = basis
         return results
+
+
+@dataclass
+class LevelArrays:
+    """One level's QP in preallocated arrays: P (n x n), q (n), the inequality rows G, h
+    (rows x n; the slack columns of the rows kept from levels above stay zero, this level's
+    own rows have -I there), the box on the first nv entries (the slacks' entries are free)
+    and, below the first level, the box's rows [N 0] (nv x n)."""
+
+    P: np.ndarray
+    q: np.ndarray
+    G: np.ndarray
+    h: np.ndarray
+    box_lb: np.ndarray
+    box_ub: np.ndarray
+    box_rows: np.ndarray
+
+    @classmethod
+    def allocate(cls, nv: int, n: int, rows: int) -> LevelArrays:
+        n_slack = n - nv
+        G = np.zeros((rows, n))
+        if n_slack:
+            G[rows - n_slack :, nv:] = -np.eye(n_slack)
+        return cls(
+            P=np.zeros((n, n)),
+            q=np.zeros(n),
+            G=G,
+            h=np.zeros(rows),
+            box_lb=np.full(n, -np.inf),
+            box_ub=np.full(n, np.inf),
+            box_rows=np.zeros((nv, n)),
+        )

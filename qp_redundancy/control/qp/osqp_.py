@@ -171,8 +171,14 @@ class OsqpBackend(QpBackend):
         # Fill the preallocated numbers: rows of C are [bounds | G | A], l and u alike.
         C, l, u = self._C, self._l, self._u
         if box:
-            l[:m_box] = -_INFINITY if lb is None else np.maximum(lb, -_INFINITY)
-            u[:m_box] = _INFINITY if ub is None else np.minimum(ub, _INFINITY)
+            if lb is None:
+                l[:m_box] = -_INFINITY
+            else:
+                np.maximum(lb, -_INFINITY, out=l[:m_box])
+            if ub is None:
+                u[:m_box] = _INFINITY
+            else:
+                np.minimum(ub, _INFINITY, out=u[:m_box])
             if B is not None:
                 C[:m_box] = B
         if G is not None and h is not None:
@@ -193,17 +199,19 @@ class OsqpBackend(QpBackend):
                 values = C.T[self._C_mask.T]
             else:
                 values = None
-            self._workspace.update_data_mat(P_x=P[self._triu], P_i=None, A_x=values, A_i=None)
-        self._workspace.solve()
-        if self._workspace.info.status_val != _SOLVED:
+            np.take(P, self._triu_flat, out=self._P_values)
+            self._workspace.update_data_mat(P_x=self._P_values, P_i=None, A_x=values, A_i=None)
+        workspace = self._workspace
+        workspace.solve()
+        status = workspace.info.status_val
+        if status != _SOLVED:
             # Warm starts from the previous tick can mislead ADMM on degenerate problems
             # (e.g. a false infeasibility certificate): retry once from zero.
-            self._workspace.warm_start(x=np.zeros(n), y=np.zeros(len(l)))
-            self._workspace.solve()
-        info = self._workspace.info
-        if info.status_val == _SOLVED:
-            solution = self._workspace.solution
-            refined = self._refine(P, q, solution.y)
+            workspace.warm_start(x=np.zeros(n), y=np.zeros(len(l)))
+            workspace.solve()
+            status = workspace.info.status_val
+        if status == _SOLVED:
+            refined = self._refine(P, q, workspace.solution.y)
             if refined is not None:
                 return checked(refined, "solved", True)
         # No exact answer from OSQP: the exact active-set backend decides this tick.
@@ -281,6 +289,8 @@ class OsqpBackend(QpBackend):
         self._l = np.full(m, -_INFINITY)
         self._u = np.full(m, _INFINITY)
         self._triu = upper_triangle_order(n)
+        self._triu_flat = np.ravel_multi_index(self._triu, (n, n))
+        self._P_values = np.zeros(len(self._triu_flat))
         self._equality = np.zeros(m, dtype=bool)
         self._equality[m_box + m_ineq :] = True
         self._has_equality = bool(m_eq)
