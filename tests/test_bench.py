@@ -38,7 +38,16 @@ def test_bench_command_prints_and_writes_every_figure(tmp_path, capsys) -> None:
     out = tmp_path / "bench.json"
     assert (
         main(
-            ["bench", str(ROOT / "experiments" / "compare.yaml"), "--ticks", "40", "--json", str(out), "--skip-memory"]
+            [
+                "bench",
+                str(ROOT / "experiments" / "compare.yaml"),
+                "--ticks",
+                "40",
+                "--json",
+                str(out),
+                "--skip-memory",
+                "--components",
+            ]
         )
         == 0
     )
@@ -56,6 +65,14 @@ def test_bench_command_prints_and_writes_every_figure(tmp_path, capsys) -> None:
             assert row["solver"] == expected
     assert set(figures["scaling_us"]) == {"2", "8", "32", "128"}
     assert set(figures["all_near_us"]) == {"2", "32", "128"}
+    # The stages of a tick: inclusive timers nest, only the hierarchy computes null spaces.
+    stages = figures["components_us"]
+    assert set(stages) == {"weighted_qp", "hierarchical_qp"}
+    for name, row in stages.items():
+        assert row["tick"] > row["backend solve"] > row["  OSQP solve (C)"] > 0
+        assert row["distances and gradients"] > 0 and row["forward kinematics + targets"] > 0
+        assert (row["null spaces"] > 0) == (name == "hierarchical_qp")
+    assert "where one tick goes" in printed
     assert figures["mink_daqp"]["median_us"] > 0
     assert set(figures["exactness_rad_s"]) == {"osqp", "exact"}
     for backend in figures["exactness_rad_s"].values():

@@ -78,18 +78,17 @@ class _TimedWorkspace:
         return getattr(self.inner, name)
 
 
-STAGES = [
-    "tick",
+# The stages that partition a tick (with "glue", the rest), then the tick and the parts of
+# the backend's solve.
+PARTS = [
     "forward kinematics + targets",
     "distances and gradients",
     "task residuals (distances excluded)",
     "joint box",
     "null spaces",
     "backend solve",
-    "  OSQP solve (C)",
-    "  exact refinement",
-    "glue",
 ]
+STAGES = ["tick", *PARTS, "  OSQP solve (C)", "  exact refinement", "glue"]
 
 
 def _task_targets(controller: Any) -> list[tuple[Any, str, str]]:
@@ -142,15 +141,7 @@ def tick_components(experiment: Experiment, name: str, ticks: int) -> dict[str, 
         stage["task residuals (distances excluded)"] = stage.get("residuals", 0.0) - stage.get(
             "distances and gradients", 0.0
         )
-        named = [
-            "forward kinematics + targets",
-            "distances and gradients",
-            "task residuals (distances excluded)",
-            "joint box",
-            "null spaces",
-            "backend solve",
-        ]
-        stage["glue"] = stage["tick"] - sum(stage.get(n, 0.0) for n in named)
+        stage["glue"] = stage["tick"] - sum(stage.get(n, 0.0) for n in PARTS)
     return watch.medians_us(STAGES)
 
 
