@@ -91,3 +91,14 @@ def test_finiteness_check_matches_its_elementwise_definition(seed: int, field: s
         assert problem.is_finite() in (expected, False)
     else:
         assert problem.is_finite() == expected
+
+
+@pytest.mark.parametrize("solver", ["osqp", "daqp_exact"])
+def test_a_problem_without_constraints_is_solved_exactly(solver: str) -> None:
+    """No bounds, rows or equalities: the minimiser of 1/2 x'Px + q'x is -P^-1 q."""
+    rng = np.random.default_rng(3)
+    M = rng.normal(size=(5, 5))
+    P, q = M @ M.T + np.eye(5), rng.normal(size=5)
+    solution = make_backend(solver).solve(P, q)
+    assert solution.found
+    np.testing.assert_allclose(solution.x, np.linalg.solve(P, -q), atol=1e-12)

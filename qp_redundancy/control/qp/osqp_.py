@@ -224,10 +224,14 @@ class OsqpBackend(QpBackend):
         """The exact minimiser on the active set OSQP's multipliers y name, or None when it
         fails a check (see the module)."""
         C, l, u, n = self._C, self._l, self._u, len(q)
+        if (
+            not self._has_equality
+            and -ACTIVE_MULTIPLIER <= y.min(initial=0.0)
+            and y.max(initial=0.0) <= ACTIVE_MULTIPLIER
+        ):
+            return self._unconstrained(P, q)
         upper = y > ACTIVE_MULTIPLIER
         lower = y < -ACTIVE_MULTIPLIER
-        if not self._has_equality and not (upper.any() or lower.any()):
-            return self._unconstrained(P, q)
         active = np.flatnonzero(upper | lower | self._equality)
         k = len(active)
         K, rhs = self._kkt[: n + k, : n + k], self._kkt_rhs[: n + k]
@@ -263,7 +267,7 @@ class OsqpBackend(QpBackend):
         The common tick, where no bound binds, costs one small solve and one product instead
         of the KKT system's assembly; the checks are those of :meth:`_refine`."""
         # LAPACK's Cholesky solve directly (numpy's wrapper costs four times the solve); a
-        # P that is not positive definite (no damping) leaves it to the general path.
+        # P that is not positive definite (no damping) leaves the tick to the exact backend.
         _, candidate, info = lapack.dposv(P, -q)
         if info != 0:
             return None
@@ -271,8 +275,10 @@ class OsqpBackend(QpBackend):
         residual += q
         if max(residual.max(), -residual.min()) > REFINE_TOLERANCE * (1.0 + max(q.max(), -q.min())):
             return None
-        value = self._C @ candidate
-        if (value - self._u).max() > REFINE_TOLERANCE or (self._l - value).max() > REFINE_TOLERANCE:
+        value = candidate if self._identity_rows else self._C @ candidate
+        if (value - self._u).max(initial=0.0) > REFINE_TOLERANCE or (self._l - value).max(
+            initial=0.0
+        ) > REFINE_TOLERANCE:
             return None
         return candidate
 
@@ -294,6 +300,7 @@ class OsqpBackend(QpBackend):
         self._equality = np.zeros(m, dtype=bool)
         self._equality[m_box + m_ineq :] = True
         self._has_equality = bool(m_eq)
+        self._identity_rows = m == n and m_box == n and not dense_box  # C = I: a box alone
         self._kkt = np.zeros((n + m, n + m))  # the refinement's KKT system, its leading block used
         self._kkt_rhs = np.zeros(n + m)
         self._sides = np.zeros(m)
