@@ -243,3 +243,20 @@ def test_trend_is_not_swung_by_one_period() -> None:
         assert trend(values)[0] == pytest.approx(1e-9, rel=0.5)
     assert np.polyfit(np.arange(10), [v * (100 if k == 0 else 1) for k, v in enumerate(steady)], 1)[0] < -1e-4
     assert trend([1.0]) == (0.0, None) and trend([1.0, 2.0]) == (1.0, None)
+
+
+def test_trend_is_scipy_theil_sen_to_the_last_digit() -> None:
+    """trend() computes scipy.stats.theilslopes itself (to keep scipy.stats out of a run's
+    memory): the same slope and interval, bit for bit, with and without tied values."""
+    from scipy.stats import theilslopes
+
+    rng = np.random.default_rng(11)
+    for trial in range(300):
+        n = int(rng.integers(3, 110))
+        values = rng.normal(size=n) * 10 ** rng.uniform(-6, 0)
+        if trial % 3 == 0:
+            values = np.round(values * 1e4) / 1e4  # ties, as equal per-period figures give
+        if trial % 10 == 0:
+            values[:] = 1e-3
+        fit = theilslopes(values, np.arange(n), alpha=0.95)
+        assert trend(list(values)) == (float(fit[0]), [float(fit[2]), float(fit[3])])

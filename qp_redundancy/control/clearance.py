@@ -19,7 +19,6 @@ from typing import Any
 
 import mink
 import numpy as np
-from scipy.optimize import minimize
 
 from .kinematics import Kinematics
 from .pairs import PairSet
@@ -139,6 +138,10 @@ def max_clearance_configuration(
         },
     ]
     bounds = list(zip(lower, upper)) + [(-1.0, 1.0)]
+    # Imported here: scipy.optimize costs about 19 MB resident, and only the safe QP's
+    # posture map (not every controller that imports this module) ever solves this NLP.
+    from scipy.optimize import minimize
+
     result = minimize(
         objective,
         x0,

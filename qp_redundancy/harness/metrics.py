@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from statistics import NormalDist
 from typing import Any
 
 import numpy as np
@@ -83,13 +84,41 @@ def trend(values: list[float]) -> tuple[float, list[float] | None]:
     the Theil-Sen slope, the median of the pairwise slopes (v_j - v_i) / (j - i), which one
     outlying period cannot swing (unlike a least-squares fit, where the first period's
     start-up transient dominated). Returns (slope, [low, high]); the slope is 0 for fewer than
-    two values and the interval None for fewer than three."""
+    two values and the interval None for fewer than three.
+
+    The same figures as ``scipy.stats.theilslopes(values, alpha=0.95)``, computed here because
+    importing ``scipy.stats`` for this one function costs about 20 MB resident. With N sorted
+    pairwise slopes, n values and t_k the sizes of groups of tied values, Sen's (1968, eq. 2.6)
+    variance is sigma^2 = [n (n - 1) (2n + 5) - sum t_k (t_k - 1) (2 t_k + 5)] / 18 and the
+    interval is the slopes at indices round((N + z sigma) / 2) - 1 and round((N - z sigma) / 2),
+    z the 2.5 % quantile of the standard normal distribution.
+
+    Args:
+        values: one figure per period (any unit u).
+
+    Returns:
+        The slope (u per period) and its interval ([low, high], u per period, or None); NaN
+        when a value is not finite, as scipy's.
+    """
     if len(values) < 2:
         return 0.0, None
-    from scipy.stats import theilslopes
-
-    fit = theilslopes(values, np.arange(len(values)), alpha=0.95)
-    return float(fit[0]), ([float(fit[2]), float(fit[3])] if len(values) >= 3 else None)
+    y = np.asarray(values, dtype=float)
+    n = len(y)
+    if not np.isfinite(y).all():
+        return float("nan"), ([float("nan"), float("nan")] if n >= 3 else None)
+    upper = np.triu_indices(n, 1)  # pairs i < j: x_j - x_i = j - i > 0
+    slopes = np.sort((y[upper[1]] - y[upper[0]]) / (upper[1] - upper[0]).astype(float))
+    slope = float(np.median(slopes))
+    if n < 3:
+        return slope, None
+    _, ties = np.unique(y, return_counts=True)
+    ties = ties[ties > 1]
+    variance = (n * (n - 1) * (2 * n + 5) - float(np.sum(ties * (ties - 1) * (2 * ties + 5)))) / 18.0
+    z = NormalDist().inv_cdf(0.025)
+    sigma = np.sqrt(variance)
+    high = min(int(np.round((len(slopes) - z * sigma) / 2.0)), len(slopes) - 1)
+    low = max(int(np.round((len(slopes) + z * sigma) / 2.0)) - 1, 0)
+    return slope, [float(slopes[low]), float(slopes[high])]
 
 
 def _first(mask: np.ndarray) -> int | None:
