@@ -5,23 +5,23 @@ drawn thinner and dashed over earlier ones, so curves that coincide (the hierarc
 safety-first QP on the report's scenario) both stay visible. Legends sit outside the axes.
 Thresholds that decide the metrics are drawn: 1 mm of tracking error, zero clearance, the
 distance tasks' activation and minimum distances, the joint-speed limit. Runs longer than
-:data:`ENVELOPE_PERIODS` periods are drawn as their minimum-maximum envelope per period, with
-the last period in full.
+:data:`~.curves.ENVELOPE_PERIODS` periods are drawn as their minimum-maximum envelope per
+period, with the last period in full (:mod:`.curves` reduces each log to what is drawn).
 """
 
 from __future__ import annotations
 
+import gc
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ...control.simulate import RunLog
-from ..metrics import ERROR_THRESHOLD_M, tick_series
+from ..metrics import ERROR_THRESHOLD_M
+from .curves import Curve, RunCurves
 from .files import atomic_path
 
-ENVELOPE_PERIODS = 12
 MIN_FRACTION_SPAN = 0.02  # joints.png: the smallest y-span, as a fraction of a joint's range
 # Widths decrease and every curve after the first has gaps: a later curve lies thinner, and
 # broken, on an earlier one, so that both show where they coincide.
@@ -46,45 +46,24 @@ def styles(names: list[str]) -> dict[str, dict[str, Any]]:
     }
 
 
-def period_ticks(log: RunLog) -> int:
-    """Ticks in one period of the path (a PB -> PA -> PB cycle on the line); the whole run if
-    it holds no full period."""
-    bounds = log.trajectory.period_bounds()
-    if not bounds:
-        return max(1, log.ticks)
-    start, end = bounds[0]
-    return max(1, int(round((end - start) / log.dt)))
-
-
-def is_long(logs: dict[str, RunLog]) -> bool:
-    """Whether the runs are drawn as envelopes (more than :data:`ENVELOPE_PERIODS` periods)."""
-    first = next(iter(logs.values()))
-    return first.ticks > ENVELOPE_PERIODS * period_ticks(first)
-
-
-def draw(row: Any, log: RunLog, values: np.ndarray, style: dict[str, Any], label: str | None = None) -> None:
-    """``values`` (one per tick) against time in ``row[0]``: in full, or for a long run (when
-    ``row`` has a second axis) the smallest and largest value of each period as two thin
-    lines, and the last period in full in ``row[1]``."""
-    if len(row) == 1:
-        row[0].plot(log.time, values, label=label, **style)
+def draw(row: Any, curve: Curve, style: dict[str, Any], label: str | None = None) -> None:
+    """One controller's ``curve`` in the panel ``row``: in full in ``row[0]``, or for a long
+    run the smallest and largest value of each period as two thin lines in ``row[0]`` and the
+    last period in full in ``row[1]``."""
+    if curve.envelope is None:
+        row[0].plot(curve.time_s, curve.values, label=label, **style)
         return
-    every = period_ticks(log)
-    tail = max(0, log.ticks - every)
-    starts = np.arange(0, tail, every)
+    middles_s, low, high = curve.envelope
     thin = {**style, "lw": max(0.6, style["lw"] * 0.5)}
-    for reduce in (np.minimum, np.maximum):
-        envelope = reduce.reduceat(values[:tail], starts)
-        row[0].plot(
-            log.time[starts] + 0.5 * every * log.dt, envelope, label=label if reduce is np.minimum else None, **thin
-        )
-    row[1].plot(log.time[tail:], values[tail:], **style)
+    row[0].plot(middles_s, low, label=label, **thin)
+    row[0].plot(middles_s, high, label=None, **thin)
+    row[1].plot(curve.time_s, curve.values, **style)
 
 
-def _figure_rows(logs: dict[str, RunLog], rows: int, cols: int, size: tuple[float, float]) -> tuple[Any, Any]:
+def _figure_rows(curves: RunCurves, rows: int, cols: int, size: tuple[float, float]) -> tuple[Any, Any]:
     """Axes for ``rows`` x ``cols`` panels; for long runs each panel becomes an envelope axis
     and, beside it, a narrower axis with the last period (axes[r, 2 c] and axes[r, 2 c + 1])."""
-    if not is_long(logs):
+    if not curves.long:
         return _figure(rows, cols, size, sharex=True)
     width = size[0] * 1.25
     fig, axes = _figure(rows, 2 * cols, (width, size[1]), gridspec_kw={"width_ratios": [3, 1] * cols})
@@ -97,9 +76,9 @@ def _figure_rows(logs: dict[str, RunLog], rows: int, cols: int, size: tuple[floa
     return fig, axes
 
 
-def panels(axes: Any, logs: dict[str, RunLog]) -> list[Any]:
+def panels(axes: Any, curves: RunCurves) -> list[Any]:
     """The panels of :func:`_figure_rows` in reading order, each a list of its axes."""
-    if not is_long(logs):
+    if not curves.long:
         return [[ax] for ax in axes.flat]
     return [[axes[r, 2 * c], axes[r, 2 * c + 1]] for r in range(axes.shape[0]) for c in range(axes.shape[1] // 2)]
 
@@ -115,8 +94,8 @@ def _legend(fig: Any, axes: Any, note: str = "") -> None:
     fig.legend(list(seen.values()), list(seen), loc="outside right upper", fontsize=8, title=title, title_fontsize=8)
 
 
-def _envelope_note(logs: dict[str, RunLog]) -> str:
-    return "left: smallest and largest\nvalue of each period" if is_long(logs) else ""
+def _envelope_note(curves: RunCurves) -> str:
+    return "left: smallest and largest\nvalue of each period" if curves.long else ""
 
 
 def distance_thresholds(config: dict[str, Any], obstacle: str) -> dict[str, float]:
@@ -170,16 +149,15 @@ def _finish_rows(rows: list[list[Any]], xlabel_rows: list[list[Any]]) -> None:
             ax.set_xlabel("t (s)")
 
 
-def plot_error(logs: dict[str, RunLog], out_dir: Path) -> Path:
+def plot_error(curves: RunCurves, out_dir: Path) -> Path:
     """ee_error.png: |p_d - p| on a log scale with the 1 mm threshold, then each component."""
-    style = styles(list(logs))
-    fig, axes = _figure_rows(logs, 4, 1, (11, 8.5))
-    rows = panels(axes, logs)
-    for name, log in logs.items():
-        error, _ = tick_series(log)
-        draw(rows[0], log, np.maximum(error * 1e3, 1e-6), style[name], name)
+    style = styles(list(curves.panels))
+    fig, axes = _figure_rows(curves, 4, 1, (11, 8.5))
+    rows = panels(axes, curves)
+    for name, figures in curves.panels.items():
+        draw(rows[0], figures["ee_error"][0], style[name], name)
         for axis in range(3):
-            draw(rows[axis + 1], log, log.error[:, axis] * 1e3, style[name])
+            draw(rows[axis + 1], figures["ee_error"][axis + 1], style[name])
     rows[0][0].set_yscale("log")
     _threshold(rows[0], ERROR_THRESHOLD_M * 1e3, "1 mm: tracking lost above", "C3")
     rows[0][0].set_ylim(top=max(rows[0][0].get_ylim()[1], 3 * ERROR_THRESHOLD_M * 1e3))
@@ -187,76 +165,68 @@ def plot_error(logs: dict[str, RunLog], out_dir: Path) -> Path:
     for axis, label in enumerate("xyz"):
         rows[axis + 1][0].set_ylabel(f"e_{label} (mm)")
     _finish_rows(rows, rows[-1:])
-    _legend(fig, axes, _envelope_note(logs))
+    _legend(fig, axes, _envelope_note(curves))
     fig.suptitle("End-effector error p_d - p: its norm against the 1 mm threshold, then per axis")
     return save_figure(fig, out_dir / "ee_error.png")
 
 
-def plot_clearance(logs: dict[str, RunLog], out_dir: Path, config: dict[str, Any]) -> Path:
+def plot_clearance(curves: RunCurves, out_dir: Path, config: dict[str, Any]) -> Path:
     """clearance.png: per obstacle, the arm's smallest distance to it, with the thresholds."""
-    style = styles(list(logs))
-    first = next(iter(logs.values()))
-    obstacles = list(first.scene.obstacle_ids)
-    fig, axes = _figure_rows(logs, len(obstacles), 1, (11, 2.8 * len(obstacles) + 1))
-    rows = panels(axes, logs)
-    for name, log in logs.items():
+    style = styles(list(curves.panels))
+    obstacles = curves.obstacles
+    fig, axes = _figure_rows(curves, len(obstacles), 1, (11, 2.8 * len(obstacles) + 1))
+    rows = panels(axes, curves)
+    for name, figures in curves.panels.items():
         for j, row in enumerate(rows):
-            draw(row, log, log.distances[:, :, j].min(axis=1) * 1e2, style[name], name)
+            draw(row, figures["clearance"][j], style[name], name)
     for j, row in enumerate(rows):
         _threshold(row, 0.0, "0: contact", "k", "-")
         for label, value in distance_thresholds(config, obstacles[j]).items():
             _threshold(row, value * 1e2, label)
         row[0].set_ylabel(f"{obstacles[j]} (cm)")
     _finish_rows(rows, rows[-1:])
-    _legend(fig, axes, _envelope_note(logs))
+    _legend(fig, axes, _envelope_note(curves))
     fig.suptitle("Smallest distance between the arm's links and each obstacle (< 0: inside)")
     return save_figure(fig, out_dir / "clearance.png")
 
 
 def _joint_grid(
-    logs: dict[str, RunLog],
+    curves: RunCurves,
     out_dir: Path,
     file: str,
     title: str,
     ylabel: str,
-    series: Callable[[RunLog, int], np.ndarray],
-    decorate: Callable[[list[Any], int, RunLog], None],
+    decorate: Callable[[list[Any], int], None],
 ) -> Path:
-    style = styles(list(logs))
-    first = next(iter(logs.values()))
-    grid_rows = max(1, (first.scene.nv + 1) // 2)
-    fig, axes = _figure_rows(logs, grid_rows, 2, (12, 2.25 * grid_rows))
-    rows = panels(axes, logs)
-    for i, row in enumerate(rows[: first.scene.nv]):
-        for name, log in logs.items():
-            draw(row, log, series(log, i), style[name], name)
-        decorate(row, i, first)
+    """A panel per joint, in two columns, of the curves of figure ``file`` (named by its stem)."""
+    style = styles(list(curves.panels))
+    grid_rows = max(1, (curves.nv + 1) // 2)
+    fig, axes = _figure_rows(curves, grid_rows, 2, (12, 2.25 * grid_rows))
+    rows = panels(axes, curves)
+    for i, row in enumerate(rows[: curves.nv]):
+        for name, figures in curves.panels.items():
+            draw(row, figures[Path(file).stem][i], style[name], name)
+        decorate(row, i)
         row[0].set_ylabel(ylabel.format(i=i + 1))
-    for row in rows[first.scene.nv :]:
+    for row in rows[curves.nv :]:
         for ax in row:
             ax.axis("off")
-    used = rows[: first.scene.nv]
+    used = rows[: curves.nv]
     for row in used[-2:]:  # the last panel of each column carries the time axis
         for ax in row:
             ax.xaxis.set_tick_params(labelbottom=True)
     _finish_rows(used, used[-2:])
-    _legend(fig, axes, _envelope_note(logs))
+    _legend(fig, axes, _envelope_note(curves))
     fig.suptitle(title)
     return save_figure(fig, out_dir / file)
 
 
-def plot_joints(logs: dict[str, RunLog], out_dir: Path) -> Path:
+def plot_joints(curves: RunCurves, out_dir: Path) -> Path:
     """joints.png: each joint as a fraction of its range (0 = lower limit, 1 = upper), the
     axis fitted to the motion so that small motions show; a limit is drawn when near."""
-    first = next(iter(logs.values()))
-    lower, upper = first.scene.joint_lower, first.scene.joint_upper
+    lower, upper = curves.joint_lower, curves.joint_upper
 
-    def fraction(log: RunLog, i: int) -> np.ndarray:
-        if not np.isfinite(upper[i] - lower[i]):  # a joint without a range: its angle (rad)
-            return log.q[:, i]
-        return (log.q[:, i] - lower[i]) / (upper[i] - lower[i])
-
-    def decorate(row: list[Any], i: int, log: RunLog) -> None:
+    def decorate(row: list[Any], i: int) -> None:
         ax = row[0]
         low, high = ax.get_ylim()
         if high - low < MIN_FRACTION_SPAN:  # a joint that barely moves is drawn flat, not as noise
@@ -273,41 +243,46 @@ def plot_joints(logs: dict[str, RunLog], out_dir: Path) -> Path:
         ax.set_title(f"range {np.degrees(lower[i]):.0f} to {np.degrees(upper[i]):.0f} deg", fontsize=8)
 
     return _joint_grid(
-        logs,
+        curves,
         out_dir,
         "joints.png",
         "Joint positions as a fraction of each joint's range (0: lower limit, 1: upper)",
         "q{i} (fraction)",
-        fraction,
         decorate,
     )
 
 
-def plot_joint_speeds(logs: dict[str, RunLog], out_dir: Path) -> Path:
+def plot_joint_speeds(curves: RunCurves, out_dir: Path) -> Path:
     """joint_speed.png: each joint's commanded velocity against the speed limit +-v_max."""
 
-    def decorate(row: list[Any], i: int, log: RunLog) -> None:
-        limit = float(np.broadcast_to(log.velocity_limit, (log.scene.nv,))[i])  # one for all, or per joint
+    def decorate(row: list[Any], i: int) -> None:
+        limit = float(np.broadcast_to(curves.velocity_limit, (curves.nv,))[i])  # one for all, or per joint
         _threshold(row, limit, f"limit {limit:.2f} rad/s", "C3")
         _threshold(row, -limit, f"-{limit:.2f} rad/s", "C3")
 
     return _joint_grid(
-        logs,
+        curves,
         out_dir,
         "joint_speed.png",
         "Commanded joint velocities against the joint-speed limit",
         "qdot{i} (rad/s)",
-        lambda log, i: log.qdot[:, i],
         decorate,
     )
 
 
-def plot_runs(logs: dict[str, RunLog], out_dir: Path, config: dict[str, Any] | None = None) -> list[Path]:
-    """ee_error.png, clearance.png (with obstacles), joints.png, joint_speed.png: every controller overlaid;
-    ``config`` (the resolved experiment) supplies the distance thresholds."""
-    first = next(iter(logs.values()))
-    clearance = [plot_clearance(logs, out_dir, config or {})] if first.scene.obstacle_ids else []
-    return [plot_error(logs, out_dir), *clearance, plot_joints(logs, out_dir), plot_joint_speeds(logs, out_dir)]
+def plot_runs(curves: RunCurves, out_dir: Path, config: dict[str, Any] | None = None) -> list[Path]:
+    """ee_error.png, clearance.png (with obstacles), joints.png, joint_speed.png: every controller overlaid.
+
+    Args:
+        curves: what is drawn of each controller's run (:meth:`RunCurves.of` its logs).
+        out_dir: the folder the figures are written to.
+        config: the resolved experiment, for the distance thresholds.
+
+    Returns:
+        The figures' paths.
+    """
+    clearance = [plot_clearance(curves, out_dir, config or {})] if curves.obstacles else []
+    return [plot_error(curves, out_dir), *clearance, plot_joints(curves, out_dir), plot_joint_speeds(curves, out_dir)]
 
 
 def plot_periods(results: dict[str, dict[str, Any]], out_dir: Path) -> Path | None:
@@ -346,4 +321,7 @@ def save_figure(fig: Any, path: Path) -> Path:
     with atomic_path(path) as temporary:
         fig.savefig(temporary, dpi=110)
     plt.close(fig)
+    # A figure's artists form reference cycles: collect them now, so that the next figure
+    # reuses their memory instead of stacking on it (about 10 MB per run figure).
+    gc.collect()
     return path

@@ -12,13 +12,59 @@ from typing import Any
 import mujoco
 
 from ...control.simulate import RunLog
+from .curves import RunCurves
 from .files import json_text, write_folder, write_timeseries
 from .plots import plot_periods, plot_runs
 from .provenance import provenance
 from .report import render_report
-from .tables import per_period_csv, summary_markdown
+from .tables import arrival_lines, per_period_csv, summary_markdown
 
 SCENE_FILE = "scene.mjb"
+
+
+class StagedRun:
+    """A run's results folder filled as the run goes: :meth:`add` writes a controller's time
+    series as soon as its run ends and keeps only what the report and the plots take of its
+    log (its arrivals and :class:`~.curves.RunCurves`), so that the full logs of a long run
+    are never all held at once; :meth:`finish` writes the rest."""
+
+    def __init__(self, staging: Path) -> None:
+        self.staging = staging
+        self.curves: RunCurves | None = None
+        self.arrivals: dict[str, list[str]] = {}
+
+    def add(self, name: str, log: RunLog) -> None:
+        """Write ``timeseries_<name>.csv`` (and, for the first run, the scene) and keep the
+        curves and arrivals of ``log``, which the caller may then drop."""
+        if self.curves is None:
+            mujoco.mj_saveModel(log.scene.model, str(self.staging / SCENE_FILE), None)
+            self.curves = RunCurves.starting_with(log)
+        write_timeseries(self.staging / f"timeseries_{name}.csv", log)
+        self.curves.add(name, log)
+        self.arrivals[name] = arrival_lines(name, log)
+
+    def finish(
+        self,
+        title: str,
+        config: dict[str, Any],
+        results: dict[str, dict[str, Any]],
+        partial: bool = False,
+        command: list[str] | None = None,
+    ) -> str:
+        """Write metrics.json, the plots, per_period.csv, summary.md and report.md; returns
+        the summary text."""
+        summary = summary_markdown(title + (" (partial)" if partial else ""), results, self.arrivals)
+        document: dict[str, Any] = {"controllers": results, "config": config, "provenance": provenance(command)}
+        if partial:
+            document["partial"] = True
+        (self.staging / "metrics.json").write_text(json_text(document))
+        if self.curves is not None:
+            plot_runs(self.curves, self.staging, config)
+        plot_periods(results, self.staging)
+        (self.staging / "per_period.csv").write_text(per_period_csv(results))
+        (self.staging / "summary.md").write_text(summary)
+        (self.staging / "report.md").write_text(render_report(self.staging))
+        return summary
 
 
 def write_results(
@@ -33,25 +79,16 @@ def write_results(
     """Write everything into a temporary folder beside ``out_dir``, then swap it in, so that a
     reader never sees half-written results; ``command`` is the command line recorded with
     them (default: this process's). Returns the summary text."""
-    summary = summary_markdown(title + (" (partial)" if partial else ""), results, logs)
+    summary: list[str] = []
 
     def fill(staging: Path) -> None:
-        document: dict[str, Any] = {"controllers": results, "config": config, "provenance": provenance(command)}
-        if partial:
-            document["partial"] = True
-        (staging / "metrics.json").write_text(json_text(document))
-        if logs:
-            mujoco.mj_saveModel(next(iter(logs.values())).scene.model, str(staging / SCENE_FILE), None)
+        staged = StagedRun(staging)
         for name, log in logs.items():
-            write_timeseries(staging / f"timeseries_{name}.csv", log)
-        plot_runs(logs, staging, config)
-        plot_periods(results, staging)
-        (staging / "per_period.csv").write_text(per_period_csv(results))
-        (staging / "summary.md").write_text(summary)
-        (staging / "report.md").write_text(render_report(staging))
+            staged.add(name, log)
+        summary.append(staged.finish(title, config, results, partial, command))
 
     write_folder(out_dir, fill)
-    return summary
+    return summary[0]
 
 
 def describe_results(folder: Path) -> str | None:

@@ -157,15 +157,16 @@ def event_lines(results: dict[str, dict[str, Any]], limit: int = 5) -> list[str]
 ARRIVALS_SHOWN = 12  # per controller, first and last half each, for long runs
 
 
-def summary_markdown(title: str, results: dict[str, dict[str, Any]], logs: dict[str, RunLog]) -> str:
+def summary_markdown(title: str, results: dict[str, dict[str, Any]], arrivals: dict[str, list[str]]) -> str:
+    """summary.md: the table, where the task was not met and, per controller, its
+    :func:`arrival_lines` (``arrivals``; a long run's first and last ones)."""
     parts = [f"# {title}", "", summary_table(results), ""]
     events = event_lines(results)
     if events:
         parts += ["## Where the task was not met", "", "```", *events, "```", ""]
     at = next(iter(results.values()), {}).get("arrivals_at", "PA/PB")
     parts += [f"## Arrivals at {'PA / PB' if at == 'PA/PB' else at}", "", "```"]
-    for name, log in logs.items():
-        lines = arrival_lines(name, log)
+    for name, lines in arrivals.items():
         if len(lines) > 2 * ARRIVALS_SHOWN:
             half = ARRIVALS_SHOWN
             lines = (
