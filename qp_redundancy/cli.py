@@ -152,7 +152,7 @@ def _run(args: argparse.Namespace) -> int:
     from .harness.budget import check_budget
     from .harness.progress import Progress
     from .harness.results.folders import check_output_folder
-    from .harness.runner import default_out_dir, run_experiment, save_result
+    from .harness.runner import default_out_dir, run_and_save
 
     experiment = load_experiment(args.config, args.overrides)
     out_dir = check_output_folder(args.out or default_out_dir(experiment))
@@ -162,14 +162,14 @@ def _run(args: argparse.Namespace) -> int:
         from .harness.render import check_rendering
 
         check_rendering(Scene.load(experiment.scene_path))
-    result = run_experiment(experiment, Progress(enabled=not args.quiet))
-    if not result.metrics:
+    replaced = _replaced(out_dir)
+    # Each controller's CSV is written as its run ends; a long run's plots take a while after.
+    writing = None if args.quiet else lambda: print(f"writing results to {out_dir}/ ...", file=sys.stderr, flush=True)
+    saved = run_and_save(experiment, out_dir, Progress(enabled=not args.quiet), ["qp-redundancy", *args.argv], writing)
+    if saved is None:
         print("interrupted before any controller finished; nothing written", file=sys.stderr)
         return interrupted()
-    replaced = _replaced(out_dir)
-    if not args.quiet:  # a long run's CSV and plots take a while
-        print(f"writing results to {out_dir}/ ...", file=sys.stderr, flush=True)
-    summary = save_result(result, out_dir, ["qp-redundancy", *args.argv])
+    result, summary = saved
     _print_run(result.metrics, summary, out_dir, replaced, args.quiet, args.verbose)
     if args.render and not result.interrupted:
         from .errors import RenderError

@@ -21,7 +21,8 @@ from .config.experiment import apply_obstacle_config, load_scene
 from .config.trajectory import build_trajectory as trajectory_from_config
 from .metrics import compute_metrics
 from .progress import TICKS_PER_UPDATE, Progress
-from .results import write_results
+from .results import write_folder, write_results
+from .results.run_folder import StagedRun
 
 log = logging.getLogger(__name__)
 LOGGED_EVENTS = 5  # per controller; metrics.json lists them all
@@ -69,7 +70,11 @@ def velocity_limits(experiment: Experiment, scene: Scene) -> float | np.ndarray:
     return scene.velocity_limits if scene.velocity_limits is not None else experiment.velocity_limit
 
 
-def run_experiment(experiment: Experiment, progress: Progress | None = None) -> ExperimentResult:
+def run_experiment(
+    experiment: Experiment,
+    progress: Progress | None = None,
+    on_run: Callable[[str, RunLog], None] | None = None,
+) -> ExperimentResult:
     """Simulate every controller of ``experiment`` on a fresh scene each; Ctrl-C stops early
     with what is done. The events of a run are logged at INFO level (``-v``); the summary
     names where each controller did not meet the task.
@@ -78,9 +83,13 @@ def run_experiment(experiment: Experiment, progress: Progress | None = None) -> 
         experiment: a validated experiment.
         progress: shows each controller's run tick by tick (a bar on a terminal, a line per
             finished controller elsewhere); None shows nothing.
+        on_run: if given, handed each controller's log (``on_run(name, log)``) once its
+            metrics are computed, and the log is then dropped rather than kept in the result
+            (so that a long experiment holds one full log at a time).
 
     Returns:
-        Metrics and logs per controller, ``interrupted`` when stopped early.
+        Metrics per controller, and logs unless ``on_run`` took them; ``interrupted`` when
+        stopped early.
     """
     result = ExperimentResult(experiment)
     trajectory = build_trajectory(experiment)
@@ -106,14 +115,18 @@ def run_experiment(experiment: Experiment, progress: Progress | None = None) -> 
             if len(run.events) > LOGGED_EVENTS:
                 log.info("%s: %d more events (all in metrics.json)", name, len(run.events) - LOGGED_EVENTS)
             if run.ticks:
-                result.logs[name] = run
                 result.metrics[name] = compute_metrics(run)
+                if on_run is None:
+                    result.logs[name] = run
+                else:
+                    on_run(name, run)
             if run.interrupted:
                 result.interrupted = True
                 break
             # The controller, its MuJoCo data and mink objects form reference cycles: free them
-            # before the next controller runs rather than whenever the collector gets to them.
-            del controller
+            # (and a log handed to on_run) before the next controller runs rather than
+            # whenever the collector gets to them.
+            del controller, run
             gc.collect()
     except KeyboardInterrupt:  # between two controllers
         result.interrupted = True
@@ -145,6 +158,52 @@ def save_result(result: ExperimentResult, out_dir: Path, command: list[str] | No
         partial=result.interrupted,
         command=command,
     )
+
+
+class _NothingFinished(Exception):
+    """No controller finished a tick: the staged results folder is discarded."""
+
+
+def run_and_save(
+    experiment: Experiment,
+    out_dir: Path,
+    progress: Progress | None = None,
+    command: list[str] | None = None,
+    before_writing: Callable[[], None] | None = None,
+) -> tuple[ExperimentResult, str] | None:
+    """Run ``experiment`` (as :func:`run_experiment`) straight into its results folder: each
+    controller's time series is written as soon as its run ends and only what the report and
+    plots take of its log is kept, so a long experiment holds one full log at a time; the
+    folder is swapped in whole at the end (as :func:`save_result`).
+
+    Args:
+        experiment: a validated experiment.
+        out_dir: the results folder (replaced as a whole).
+        progress: the run's progress display (None: nothing shown).
+        command: the command line recorded with the results (default: this process's).
+        before_writing: called once the runs are done, before the rest of the folder is written.
+
+    Returns:
+        The result (metrics, no logs) and the summary text; None when no controller finished
+        a tick (interrupted at once), and then nothing is written.
+    """
+    done: list[tuple[ExperimentResult, str]] = []
+
+    def fill(staging: Path) -> None:
+        staged = StagedRun(staging)
+        result = run_experiment(experiment, progress, on_run=staged.add)
+        if not result.metrics:
+            raise _NothingFinished
+        if before_writing is not None:
+            before_writing()
+        summary = staged.finish(experiment.name, experiment.resolved(), result.metrics, result.interrupted, command)
+        done.append((result, summary))
+
+    try:
+        write_folder(out_dir, fill)
+    except _NothingFinished:
+        return None
+    return done[0]
 
 
 def default_out_dir(experiment: Experiment) -> Path:
