@@ -77,7 +77,7 @@ def test_streamed_results_are_those_of_the_full_logs(tmp_path) -> None:
     """13 periods (drawn as envelopes), two controllers: the streamed folder holds the files,
     plots included, that writing the full logs at the end gives."""
     experiment = load_experiment("long_horizon", ["periods=13"])
-    experiment.controllers = {name: experiment.controllers[name] for name in ("pinv_midpoint", "weighted_qp")}
+    experiment.controllers = {name: experiment.controllers[name] for name in ("pinv_midpoint", "pinv_obstacle")}
     full = run_experiment(experiment)
     save_result(full, tmp_path / "full", ["qp-redundancy", "run"])
     saved = run_and_save(experiment, tmp_path / "streamed", command=["qp-redundancy", "run"])
@@ -85,7 +85,7 @@ def test_streamed_results_are_those_of_the_full_logs(tmp_path) -> None:
     result, summary = saved
     assert not result.logs and summary == (tmp_path / "streamed" / "summary.md").read_text()
     full_files, streamed_files = _without_tick_times(tmp_path / "full"), _without_tick_times(tmp_path / "streamed")
-    assert set(full_files) >= {"joints.png", "timeseries_weighted_qp.csv", "metrics.json", "report.md"}
+    assert set(full_files) >= {"joints.png", "timeseries_pinv_obstacle.csv", "metrics.json", "report.md"}
     for name in full_files:
         assert streamed_files[name] == full_files[name], name
     assert set(streamed_files) == set(full_files)
