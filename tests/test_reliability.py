@@ -256,3 +256,22 @@ def test_ctrl_c_during_sweep_keeps_finished_points_and_resumes(tmp_path) -> None
     assert again.returncode == 0, again.stderr
     assert f"{finished} reused from the cache" in again.stdout
     assert len(list(points.glob("*.json"))) == 6
+
+
+def test_ctrl_c_with_an_idle_worker_prints_no_traceback(tmp_path) -> None:
+    """Two workers, a short and a long point: Ctrl-C arrives while one worker waits idle for
+    a job that will never come and the other runs; neither prints a traceback."""
+    base = {"name": "b", "scene": SCENE, "periods": 1, "controllers": {"pinv": {"type": "pseudoinverse"}}}
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    path = tmp_path / "sweep.yaml"
+    path.write_text(yaml.safe_dump({"name": "s", "base": "base.yaml", "grid": {"periods": [1, 600]}}))
+    out = tmp_path / "out"
+    points = out / "points"
+    done = _interrupt(
+        ["sweep", str(path), "--out", str(out), "--workers", "2"],
+        tmp_path,
+        lambda: points.is_dir() and len(list(points.glob("*.json"))) >= 1,
+    )
+    assert done.returncode == 130, done.stderr
+    assert "Traceback" not in done.stderr, done.stderr
+    assert len(list(points.glob("*.json"))) == 1

@@ -16,15 +16,41 @@ if TYPE_CHECKING:
 PR_SET_PDEATHSIG = 1
 
 
+_busy = False  # whether this worker process is running a job (set by _run)
+
+
+def _interrupted(signum: int, frame: object) -> None:
+    """Ctrl-C or SIGTERM in a worker: a running job is interrupted (KeyboardInterrupt, which
+    its own clean-up sees and the pool hands back); an idle worker, waiting for its next job,
+    ends by SystemExit, which unwinds like any exception (releasing the job queue's lock it
+    may hold, which an immediate exit would leave taken for the other workers) but, unlike
+    KeyboardInterrupt there, prints no traceback."""
+    if _busy:
+        raise KeyboardInterrupt
+    raise SystemExit(128 + signum)
+
+
 def die_with_parent() -> None:
     """Worker start-up: on Linux, end this worker when the process that started it ends, even
-    by SIGKILL, so that no worker outlives its sweep; SIGTERM ends it like Ctrl-C."""
+    by SIGKILL, so that no worker outlives its sweep; SIGTERM and Ctrl-C end it as
+    :func:`_interrupted` says."""
     if sys.platform.startswith("linux"):
         try:
             ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
         except (AttributeError, OSError):
             pass
-    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _interrupted)
+    signal.signal(signal.SIGINT, _interrupted)
+
+
+def _run(worker: Worker, payload: Any) -> Any:
+    """One job in a worker process, marked busy while it runs."""
+    global _busy
+    _busy = True
+    try:
+        return worker(payload)
+    finally:
+        _busy = False
 
 
 def local_stream(worker: Worker, jobs: dict[str, Job], workers: int) -> tuple[Stream, Callable[[], None]]:
@@ -35,7 +61,7 @@ def local_stream(worker: Worker, jobs: dict[str, Job], workers: int) -> tuple[St
         (without waiting for running jobs when the stream was not exhausted).
     """
     executor = ProcessPoolExecutor(max_workers=workers, initializer=die_with_parent)
-    futures: dict[Future[Any], str] = {executor.submit(worker, job.payload): key for key, job in jobs.items()}
+    futures: dict[Future[Any], str] = {executor.submit(_run, worker, job.payload): key for key, job in jobs.items()}
     finished = False
 
     def stream() -> Stream:
