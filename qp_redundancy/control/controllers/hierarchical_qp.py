@@ -13,7 +13,7 @@ from scipy.linalg import lapack
 from ...errors import ConfigError
 from ..params import Gt, join
 from .base import register_controller
-from .qp_stack import OBSTACLE_TASK_PREFIX, QpController, QpParams, QpStack, stack_inequalities, stack_residuals
+from .qp_stack import OBSTACLE_TASK_PREFIX, QpController, QpParams, QpStack, ResidualRows, stack_inequalities
 
 if TYPE_CHECKING:
     from ..scene import Scene
@@ -141,6 +141,7 @@ class HierarchicalQpController(QpController[HierarchicalQpParams]):
         self.backends = [self.make_backend() for _ in self.levels]
         self._eye = np.eye(scene.nv)
         self._arrays: dict[tuple[int, int, int], LevelArrays] = {}
+        self._residuals = [ResidualRows(tasks, scene.nv) for tasks, _ in self.levels]
 
     def __call__(self, state: State, reference: Reference) -> np.ndarray:
         return self.solve_levels(state, reference)[-1]
@@ -179,7 +180,7 @@ class HierarchicalQpController(QpController[HierarchicalQpParams]):
             arrays = self._level_arrays(index, n, sum(len(G) for G in kept_G) + n_slack)
             P, q = arrays.P, arrays.q
             if tasks:
-                W, w, mu = stack_residuals(tasks, configuration)
+                W, w, mu = self._residuals[index](configuration)
                 WN = W if first else W @ N
                 np.matmul(WN.T, WN, out=P[:nv, :nv])
                 P.flat[: nv * n : n + 1] += self.params.damping + mu

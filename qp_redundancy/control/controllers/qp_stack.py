@@ -194,13 +194,41 @@ def task_residual(task: BaseTask, configuration: mink.Configuration) -> tuple[np
 
 def stack_residuals(tasks: list[BaseTask], configuration: mink.Configuration) -> tuple[np.ndarray, np.ndarray, float]:
     """(W, w, mu): stacked cost-weighted Jacobians and errors, so that the tasks' cost is
-    ||W dq - w||^2, and their summed Levenberg-Marquardt term mu."""
-    if not tasks:  # only inequalities: the cost is the damping alone
-        return np.zeros((0, configuration.model.nv)), np.zeros(0), 0.0
-    residuals = [task_residual(task, configuration) for task in tasks]
-    W = np.vstack([r[0] for r in residuals])
-    w = np.concatenate([r[1] for r in residuals])
-    return W, w, float(sum(r[2] for r in residuals))
+    ||W dq - w||^2, and their summed Levenberg-Marquardt term mu (new arrays; a controller
+    calling every tick uses :class:`ResidualRows`)."""
+    W, w, mu = ResidualRows(tasks, configuration.model.nv)(configuration)
+    return W.copy(), w.copy(), mu
+
+
+class ResidualRows:
+    """:func:`stack_residuals` written into arrays kept between ticks (grown when a task's
+    row count, e.g. that of a distance task over every obstacle, exceeds them): the returned
+    W and w are views, valid until the next call.
+
+    Args:
+        tasks: the tasks, in order.
+        nv: the number of joint velocities.
+    """
+
+    def __init__(self, tasks: list[BaseTask], nv: int):
+        self.tasks = tasks
+        self._W = np.zeros((0, nv))
+        self._w = np.zeros(0)
+
+    def __call__(self, configuration: mink.Configuration) -> tuple[np.ndarray, np.ndarray, float]:
+        residuals = [task_residual(task, configuration) for task in self.tasks]
+        rows = sum(len(r[1]) for r in residuals)
+        if rows > len(self._w):
+            self._W = np.zeros((2 * rows, self._W.shape[1]))
+            self._w = np.zeros(2 * rows)
+        W, w, row, mu = self._W, self._w, 0, 0.0
+        for W_i, w_i, mu_i in residuals:
+            end = row + len(w_i)
+            W[row:end] = W_i
+            w[row:end] = w_i
+            row = end
+            mu += mu_i
+        return W[:row], w[:row], mu
 
 
 def stack_inequalities(

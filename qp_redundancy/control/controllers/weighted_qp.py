@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .base import register_controller
-from .qp_stack import QpController, QpParams, QpStack, stack_inequalities, stack_residuals
+from .qp_stack import QpController, QpParams, QpStack, ResidualRows, stack_inequalities
 
 if TYPE_CHECKING:
     from ..scene import Scene
@@ -42,12 +42,14 @@ class WeightedQpController(QpController[WeightedQpParams]):
         self.tasks, inequalities = self.stack.split(list(self.params.tasks))
         self.limits = self.stack.hard_limits + inequalities
         self.backend = self.make_backend()
+        self._residuals = ResidualRows(self.tasks, scene.nv)
+        self._H = np.zeros((scene.nv, scene.nv))
 
     def __call__(self, state: State, reference: Reference) -> np.ndarray:
         stack, configuration = self.stack, self.stack.configuration
         stack.prepare(state, reference)
-        W, w, mu = stack_residuals(self.tasks, configuration)
-        H = W.T @ W
+        W, w, mu = self._residuals(configuration)
+        H = np.matmul(W.T, W, out=self._H)
         H.flat[:: H.shape[0] + 1] += self.params.damping + mu
         G, h = stack_inequalities(self.limits, configuration, self.dt)
         lb, ub = stack.joint_box.bounds(configuration, self.dt)
