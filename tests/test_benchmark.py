@@ -14,6 +14,7 @@ from qp_redundancy.cli import main
 from qp_redundancy.errors import ConfigError
 from qp_redundancy.harness import runner
 from qp_redundancy.harness.benchmark import (
+    feasible_split,
     load_suite,
     run_benchmark,
     scene_rows,
@@ -263,3 +264,22 @@ def test_the_command_exits_3_when_a_scene_failed_and_2_over_budget(tmp_path, mon
     assert main(["benchmark", str(path), "--out", str(over), "--max-ticks", "10"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--max-ticks" in err[0] and not over.exists()
+
+
+def test_feasible_split_counts_only_scenes_above_the_ceiling_threshold(tmp_path) -> None:
+    suite = load_suite(write_suite(tmp_path, scenes=3, feasibility={"points": 3, "starts": 1}))
+    outcome = run_benchmark(suite, tmp_path / "out", workers=2)
+    rows = scene_rows(outcome)
+    # The threshold between the scenes' ceilings: the split must keep exactly those above it.
+    ceilings = sorted({r["ceiling_m"] for r in rows})
+    threshold = (ceilings[0] + ceilings[-1]) / 2
+    split = feasible_split(rows, threshold)
+    for name, figures in split.items():
+        kept = [r for r in rows if r["controller"] == name and r["ceiling_m"] >= threshold]
+        assert 0 < figures["n"] == len(kept) < 3
+        assert figures["successes"] == sum(r["success"] for r in kept)
+        ratios = [r["min_clearance_m"] / r["ceiling_m"] for r in kept]
+        assert figures["clearance_ratio_median"] == pytest.approx(float(np.median(ratios)))
+    summary = summarise(outcome, rows)
+    assert summary["feasible"]["controllers"].keys() == split.keys()
+    assert "clearance / ceiling, median" in write_benchmark_results(outcome, tmp_path / "out", 0.0)

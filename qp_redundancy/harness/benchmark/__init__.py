@@ -5,7 +5,7 @@ from .definition import BenchmarkScene, FeasibilitySettings, Suite, load_suite
 from .execute import BenchmarkOutcome, run_benchmark, run_scene
 from .feasibility import CeilingResult, clearance, clearance_ceiling
 from .output import write_benchmark_results
-from .summary import scene_rows, summarise, wilson_interval
+from .summary import feasible_split, scene_rows, summarise, wilson_interval
 
 __all__ = [
     "BenchmarkOutcome",
@@ -15,6 +15,7 @@ __all__ = [
     "Suite",
     "clearance",
     "clearance_ceiling",
+    "feasible_split",
     "load_suite",
     "run_benchmark",
     "run_scene",

@@ -74,6 +74,21 @@ def split_table(split: dict[str, dict[str, Any]], bins: tuple[float, ...]) -> st
     return "\n".join(lines)
 
 
+def feasible_table(feasible: dict[str, Any]) -> str:
+    """Success and the median clearance ratio on the scenes whose ceiling is at least the
+    split's threshold (``summary["feasible"]``)."""
+    threshold_cm = feasible["ceiling_min_m"] * 1e2
+    lines = [
+        f"| controller | ceiling >= {threshold_cm:g} cm: success | clearance / ceiling, median |",
+        "|---|---|---|",
+    ]
+    for name, c in feasible["controllers"].items():
+        success = f"{c['successes']}/{c['n']} = {c['success_rate'] * 100:.1f} %" if c["n"] else "-"
+        ratio = "-" if math.isnan(c["clearance_ratio_median"]) else f"{c['clearance_ratio_median']:.3f}"
+        lines.append(f"| {name} | {success} | {ratio} |")
+    return "\n".join(lines)
+
+
 def worst_lines(outcome: BenchmarkOutcome, rows: list[dict[str, Any]]) -> list[str]:
     """Per controller, its ten worst scenes: failures first, then by smallest clearance."""
     parts: list[str] = []
@@ -122,6 +137,10 @@ def summary_markdown(outcome: BenchmarkOutcome, rows: list[dict[str, Any]], summ
             "safety margin is above it cannot succeed.",
             "",
             split_table(split_by(rows, "ceiling_m", CEILING_BINS_M), CEILING_BINS_M),
+            "",
+            "Clearance ratio: a scene's smallest clearance over its ceiling.",
+            "",
+            feasible_table(summary["feasible"]),
             "",
         ]
     parts += [

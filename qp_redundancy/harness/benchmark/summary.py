@@ -23,6 +23,9 @@ TIMING_COLUMNS = ("tick_time_median_us", "tick_time_p99_us")
 
 CEILING_BINS_M = (-math.inf, 0.0, 0.02, 0.04, 0.06, math.inf)
 START_BINS_M = (-math.inf, 0.02, 0.05, 0.10, math.inf)
+FEASIBLE_CEILING_M = 0.02
+"""Scenes whose ceiling is at least this (m) count as solvable with margin: the split of
+:func:`feasible_split`."""
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -105,6 +108,9 @@ def summarise(outcome: BenchmarkOutcome, rows: list[dict[str, Any]]) -> dict[str
         "failed": len(outcome.errors),
         "partial": outcome.interrupted or len(outcome.results) + len(outcome.errors) < len(suite.scenes),
         "controllers": controllers,
+        "feasible": None
+        if suite.feasibility is None
+        else {"ceiling_min_m": FEASIBLE_CEILING_M, "controllers": feasible_split(rows)},
     }
 
 
@@ -129,4 +135,34 @@ def split_by(rows: list[dict[str, Any]], column: str, bins: tuple[float, ...]) -
                 cell[0] += 1
                 cell[1] += bool(row["success"])
                 break
+    return out
+
+
+def feasible_split(rows: list[dict[str, Any]], ceiling_min_m: float = FEASIBLE_CEILING_M) -> dict[str, dict[str, Any]]:
+    """Per controller, on the scenes whose feasibility ceiling c is at least ``ceiling_min_m``:
+    n, successes, the success rate and the median of the clearance ratio
+
+        r = min clearance / c   (1: the controller kept all the clearance the geometry allows).
+
+    Rows without a ceiling (not computed, or a scene that failed to run) are left out.
+    """
+    out: dict[str, dict[str, Any]] = {}
+    for name in dict.fromkeys(r["controller"] for r in rows if r["status"] == "ok"):
+        mine = [
+            r
+            for r in rows
+            if r["controller"] == name
+            and r["status"] == "ok"
+            and isinstance(r["ceiling_m"], float)
+            and not math.isnan(r["ceiling_m"])
+            and r["ceiling_m"] >= ceiling_min_m
+        ]
+        successes = sum(bool(r["success"]) for r in mine)
+        ratios = [r["min_clearance_m"] / r["ceiling_m"] for r in mine]
+        out[name] = {
+            "n": len(mine),
+            "successes": successes,
+            "success_rate": successes / len(mine) if mine else math.nan,
+            "clearance_ratio_median": float(np.median(ratios)) if ratios else math.nan,
+        }
     return out
