@@ -80,7 +80,7 @@ class SafeQpParams:
     safety_distance: Annotated[float, Ge(0.0)] = 0.005
     detection_distance: Annotated[float, Gt(0.0)] = 0.10
     damper_gain: Annotated[float, Gt(0.0)] = 20.0
-    clearance_gain: Annotated[float, Ge(0.0)] = 30.0
+    clearance_gain: Annotated[float, Ge(0.0)] = 50.0
     clearance_sharpness: Annotated[float, Gt(0.0)] = 200.0
     clearance_band: Annotated[float, Gt(0.0)] = 0.03
     clearance_speed: Annotated[float, Gt(0.0)] = 20.0
@@ -91,7 +91,7 @@ class SafeQpParams:
     position_limit_gain: Annotated[float, Gt(0.0), Le(1.0)] = 0.95
     posture_map: bool = True
     posture_map_gain: Annotated[float, Ge(0.0)] = 10.0
-    posture_map_speed: Annotated[float, Gt(0.0)] = 1.5
+    posture_map_speed: Annotated[float, Gt(0.0)] = 3.0
     posture_map_points: Annotated[int, Ge(3)] = 15
     posture_map_lookahead: Annotated[float, Ge(0.0)] = 0.1
     posture_map_smoothness: Annotated[float, Ge(0.0)] = 0.01
