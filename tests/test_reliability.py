@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -201,6 +202,24 @@ def _interrupt(args: list[str], cwd, wait_for) -> subprocess.CompletedProcess:
     return subprocess.CompletedProcess(process.args, process.returncode, stdout, stderr)
 
 
+def _interrupted_sweep(
+    tmp_path, base: dict, grid: dict, workers: int
+) -> tuple[subprocess.CompletedProcess, Path, Path]:
+    """A sweep of ``grid`` over ``base`` interrupted by Ctrl-C once its first point is
+    written: (the finished process, the sweep file, the results folder)."""
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    path = tmp_path / "sweep.yaml"
+    path.write_text(yaml.safe_dump({"name": "s", "base": "base.yaml", "grid": grid}))
+    out = tmp_path / "out"
+    points = out / "points"
+    done = _interrupt(
+        ["sweep", str(path), "--out", str(out), "--workers", str(workers)],
+        tmp_path,
+        lambda: points.is_dir() and len(list(points.glob("*.json"))) >= 1,
+    )
+    return done, path, out
+
+
 def test_ctrl_c_during_run_writes_partial_results(tmp_path) -> None:
     config = {
         "name": "long",
@@ -223,24 +242,9 @@ def test_ctrl_c_during_run_writes_partial_results(tmp_path) -> None:
 
 def test_ctrl_c_during_sweep_keeps_finished_points_and_resumes(tmp_path) -> None:
     base = {"name": "b", "scene": SCENE, "periods": 3, "controllers": {"qp": {"type": "hierarchical_qp"}}}
-    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
-    path = tmp_path / "sweep.yaml"
-    path.write_text(
-        yaml.safe_dump(
-            {
-                "name": "s",
-                "base": "base.yaml",
-                "grid": {"controllers.qp.tasks.avoid_red.cost": [0.05, 0.1, 0.15, 0.2, 0.25, 0.3]},
-            }
-        )
-    )
-    out = tmp_path / "out"
+    grid = {"controllers.qp.tasks.avoid_red.cost": [0.05, 0.1, 0.15, 0.2, 0.25, 0.3]}
+    done, path, out = _interrupted_sweep(tmp_path, base, grid, workers=1)
     points = out / "points"
-    done = _interrupt(
-        ["sweep", str(path), "--out", str(out), "--workers", "1"],
-        tmp_path,
-        lambda: points.is_dir() and len(list(points.glob("*.json"))) >= 1,
-    )
     assert done.returncode == 130, done.stderr
     assert "Traceback" not in done.stderr
     finished = len(list(points.glob("*.json")))
@@ -262,16 +266,8 @@ def test_ctrl_c_with_an_idle_worker_prints_no_traceback(tmp_path) -> None:
     """Two workers, a short and a long point: Ctrl-C arrives while one worker waits idle for
     a job that will never come and the other runs; neither prints a traceback."""
     base = {"name": "b", "scene": SCENE, "periods": 1, "controllers": {"pinv": {"type": "pseudoinverse"}}}
-    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
-    path = tmp_path / "sweep.yaml"
-    path.write_text(yaml.safe_dump({"name": "s", "base": "base.yaml", "grid": {"periods": [1, 600]}}))
-    out = tmp_path / "out"
+    done, _, out = _interrupted_sweep(tmp_path, base, {"periods": [1, 600]}, workers=2)
     points = out / "points"
-    done = _interrupt(
-        ["sweep", str(path), "--out", str(out), "--workers", "2"],
-        tmp_path,
-        lambda: points.is_dir() and len(list(points.glob("*.json"))) >= 1,
-    )
     assert done.returncode == 130, done.stderr
     assert "Traceback" not in done.stderr, done.stderr
     assert len(list(points.glob("*.json"))) == 1

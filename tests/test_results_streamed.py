@@ -9,24 +9,11 @@ import json
 import numpy as np
 
 from qp_redundancy.control.controllers import WeightedQpController, WeightedQpParams
-from qp_redundancy.control.simulate import RunLog, simulate
+from qp_redundancy.control.simulate import LOG_ARRAYS, RunLog, simulate
 from qp_redundancy.control.trajectory import LineTrajectory
 from qp_redundancy.harness.config import load_experiment
 from qp_redundancy.harness.results.curves import RunCurves
 from qp_redundancy.harness.runner import run_and_save, run_experiment, save_result
-
-LOG_ARRAYS = (
-    "time",
-    "q",
-    "qdot",
-    "desired",
-    "actual",
-    "distances",
-    "limit_margin",
-    "compute_us",
-    "obstacle_positions",
-    "orientation_error",
-)
 
 
 def test_run_log_is_preallocated_and_never_grows(scene, monkeypatch) -> None:

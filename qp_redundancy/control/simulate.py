@@ -23,6 +23,21 @@ from .state import Event, Reference, State
 RECORD_RANGE = 5.0
 
 
+# The per-tick arrays of a RunLog, each preallocated with one row per tick of the run.
+LOG_ARRAYS = (
+    "time",
+    "q",
+    "qdot",
+    "desired",
+    "actual",
+    "distances",
+    "limit_margin",
+    "compute_us",
+    "obstacle_positions",
+    "orientation_error",
+)
+
+
 @dataclass
 class RunLog:
     """Per-tick records of one closed-loop run (row k = tick k, time k dt)."""
@@ -48,18 +63,7 @@ class RunLog:
 
     def truncate(self, ticks: int) -> None:
         """Keep only the first ``ticks`` records."""
-        for name in (
-            "time",
-            "q",
-            "qdot",
-            "desired",
-            "actual",
-            "distances",
-            "limit_margin",
-            "compute_us",
-            "obstacle_positions",
-            "orientation_error",
-        ):
+        for name in LOG_ARRAYS:
             setattr(self, name, getattr(self, name)[:ticks])
 
     @property
