@@ -81,7 +81,7 @@ class SafeQpParams:
     detection_distance: Annotated[float, Gt(0.0)] = 0.10
     damper_gain: Annotated[float, Gt(0.0)] = 40.0
     clearance_gain: Annotated[float, Ge(0.0)] = 50.0
-    clearance_sharpness: Annotated[float, Gt(0.0)] = 300.0
+    clearance_sharpness: Annotated[float, Gt(0.0)] = 200.0
     clearance_band: Annotated[float, Gt(0.0)] = 0.03
     clearance_speed: Annotated[float, Gt(0.0)] = 20.0
     posture_gain: Annotated[float, Ge(0.0)] = 0.0
