@@ -164,12 +164,24 @@ def test_vectorised_distances_match_one_query_per_pair(
 
 
 def test_chain_jacobian_matches_mj_jac(scene: Scene) -> None:
+    """n^T J(p) from the joint axes and anchors against mj_jac, for 20 random points on random
+    bodies and each world axis as n (so every entry of J is compared), and random unit n."""
     rng = np.random.default_rng(5)
     kin = kinematics_at(scene, scene.q0 + rng.normal(scale=0.5, size=scene.nv))
     bodies = rng.integers(1, scene.model.nbody, size=20)
     points = rng.normal(scale=0.5, size=(20, 3))
-    jacobians = kin.geometry.chain.point_jacobians(kin.data, points, bodies)
-    expected = np.zeros((3, scene.nv))
+    normals = rng.normal(size=(20, 3))
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    chain = kin.geometry.chain
+    expected = [_jac(kin, points[k], int(bodies[k])) for k in range(20)]
     for k in range(20):
-        mujoco.mj_jac(kin.model, kin.data, expected, None, points[k], int(bodies[k]))
-        np.testing.assert_allclose(jacobians[k], expected, atol=1e-12)
+        rows = chain.gradients(kin.data, np.repeat(points[k : k + 1], 3, axis=0), np.full(3, bodies[k]), np.eye(3))
+        np.testing.assert_allclose(rows, expected[k], atol=1e-12)
+    rows = chain.gradients(kin.data, points, bodies, normals)
+    np.testing.assert_allclose(rows, [n @ J for n, J in zip(normals, expected)], atol=1e-12)
+
+
+def _jac(kin: Kinematics, point: np.ndarray, body: int) -> np.ndarray:
+    jac = np.zeros((3, kin.scene.nv))
+    mujoco.mj_jac(kin.model, kin.data, jac, None, point, body)
+    return jac

@@ -61,6 +61,20 @@ class PairGeometry:
         return cls(np.zeros(0, dtype=int), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, nv)))
 
 
+def geom_distance(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    geom1: int,
+    geom2: int,
+    cutoff: float,
+    fromto: np.ndarray,
+) -> float:
+    """MuJoCo's signed geom distance (negative: penetration depth); +inf beyond ``cutoff``
+    (``fromto`` receives the two closest points)."""
+    dist = mujoco.mj_geomDistance(model, data, geom1, geom2, cutoff, fromto)
+    return np.inf if dist >= cutoff - _FAR_TOLERANCE_M else float(dist)
+
+
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Column-wise dot products of (3, n) arrays (elementwise on rows: cheaper than einsum
     on the few pairs of a tick)."""
@@ -222,8 +236,8 @@ class ArmObstacleGeometry:
         model, fromto = self.model, self._fromto
         pairs = zip(slots, self.arm[i].tolist(), self.obstacles[j].tolist(), self.bodies[i].tolist())
         for slot, arm, obstacle, body in pairs:
-            dist = mujoco.mj_geomDistance(model, data, arm, obstacle, cutoff_m, fromto)
-            if dist >= cutoff_m - _FAR_TOLERANCE_M:
+            dist = geom_distance(model, data, arm, obstacle, cutoff_m, fromto)
+            if dist == np.inf:
                 continue
             d[slot] = dist
             x1, y1, z1, x2, y2, z2 = fromto.tolist()
@@ -258,16 +272,6 @@ class ChainJacobian:
         self._moves = moves.astype(float)
         self._joint_of_dof = model.dof_jntid.copy()
         self._hinge = (model.jnt_type[model.dof_jntid] == mujoco.mjtJoint.mjJNT_HINGE).astype(float)
-
-    def point_jacobians(self, data: mujoco.MjData, points: np.ndarray, bodies: np.ndarray) -> np.ndarray:
-        """J (n, 3, nv) of ``points`` (n, 3, world, m) fixed on ``bodies`` (n,), m/rad or m/m."""
-        axes = data.xaxis[self._joint_of_dof]  # (nv, 3)
-        anchors = data.xanchor[self._joint_of_dof]
-        lever = points[:, None, :] - anchors[None, :, :]  # (n, nv, 3)
-        columns = np.cross(axes[None, :, :], lever) * self._hinge[None, :, None]
-        columns += axes[None, :, :] * (1.0 - self._hinge)[None, :, None]
-        columns *= self._moves[bodies][:, :, None]
-        return columns.transpose(0, 2, 1)
 
     def gradients(self, data: mujoco.MjData, points: np.ndarray, bodies: np.ndarray, normals: np.ndarray) -> np.ndarray:
         """Rows n_k^T J(p_k) (n, nv): the rates of the distances per unit joint motion.

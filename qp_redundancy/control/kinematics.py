@@ -9,11 +9,9 @@ import mink
 import mujoco
 import numpy as np
 
-from .geometry import ArmObstacleGeometry
+from .geometry import ArmObstacleGeometry, geom_distance
 from .scene import Scene
 
-# mj_geomDistance returns its cut-off when two geoms are farther apart than it.
-_FAR_TOLERANCE = 1e-12
 ALL_OBSTACLES = "*"
 """The obstacle name that stands for every obstacle of the scene at once."""
 
@@ -32,19 +30,6 @@ class ObstacleDistances:
     @property
     def minimum(self) -> float:
         return float(self.distances.min(initial=np.inf))
-
-
-def geom_distance(
-    model: mujoco.MjModel,
-    data: mujoco.MjData,
-    geom1: int,
-    geom2: int,
-    cutoff: float,
-    fromto: np.ndarray,
-) -> float:
-    """MuJoCo's signed geom distance (negative: penetration depth); +inf beyond ``cutoff``."""
-    dist = mujoco.mj_geomDistance(model, data, geom1, geom2, cutoff, fromto)
-    return np.inf if dist >= cutoff - _FAR_TOLERANCE else float(dist)
 
 
 def arm_obstacle_distances(scene: Scene, data: mujoco.MjData, cutoff: float) -> np.ndarray:
@@ -180,8 +165,8 @@ class Kinematics:
         capsule-cylinder pairs), d' = n^T (J_p1 qdot - v_obstacle): the gradient is n^T J_p1
         (every pair's Jacobian at once, :class:`~qp_redundancy.control.geometry.ChainJacobian`)
         and the obstacle's translation adds the drift -n^T v_obstacle (obstacles belong to
-        the world body and are moved by the loop). No Python loop runs over the pairs but
-        for the uncommon ones ``mj_geomDistance`` measures.
+        the world body and are moved by the loop). Few pairs are measured one MuJoCo call
+        each, many in one vectorised pass (see :mod:`~qp_redundancy.control.geometry`).
         """
         key = "distances"
         if key not in self._cache:

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kinematics import Kinematics, geom_distance
+from .geometry import geom_distance
+from .kinematics import Kinematics
 from .scene import Scene
 
 # Extra range (m) in which a controller measures pairs beyond last tick's closest distance: a
