@@ -7,7 +7,7 @@ import mink
 import numpy as np
 
 from qp_redundancy.control.controllers import WeightedQpController
-from qp_redundancy.control.controllers.qp_stack import QpStack, stack_inequalities, stack_residuals, task_residual
+from qp_redundancy.control.controllers.qp_stack import QpStack, ResidualRows, stack_inequalities, task_residual
 from qp_redundancy.control.scene import Scene
 from qp_redundancy.control.state import State
 from tests.helpers import DT, SCENE, report_trajectory
@@ -55,7 +55,7 @@ def test_a_task_without_residual_form_enters_through_its_objective() -> None:
     # ||W dq - w||^2 and 1/2 dq'H dq + c'dq differ by a constant only: same Hessian and gradient.
     np.testing.assert_allclose(2 * W.T @ W, H, atol=1e-10)
     np.testing.assert_allclose(-2 * W.T @ w, c, atol=1e-10)
-    stacked = stack_residuals([task], configuration)
+    stacked = ResidualRows([task], scene.nv)(configuration)
     assert stacked[0].shape[1] == scene.nv and mu == 0.0
 
 

@@ -192,18 +192,13 @@ def task_residual(task: BaseTask, configuration: mink.Configuration) -> tuple[np
     return W / math.sqrt(2.0), w / math.sqrt(2.0), 0.0
 
 
-def stack_residuals(tasks: list[BaseTask], configuration: mink.Configuration) -> tuple[np.ndarray, np.ndarray, float]:
-    """(W, w, mu): stacked cost-weighted Jacobians and errors, so that the tasks' cost is
-    ||W dq - w||^2, and their summed Levenberg-Marquardt term mu (new arrays; a controller
-    calling every tick uses :class:`ResidualRows`)."""
-    W, w, mu = ResidualRows(tasks, configuration.model.nv)(configuration)
-    return W.copy(), w.copy(), mu
-
-
 class ResidualRows:
-    """:func:`stack_residuals` written into arrays kept between ticks (grown when a task's
-    row count, e.g. that of a distance task over every obstacle, exceeds them): the returned
-    W and w are views, valid until the next call.
+    """(W, w, mu) of a list of tasks: their cost-weighted Jacobians and errors stacked, so
+    that the tasks' cost is ||W dq - w||^2, and their summed Levenberg-Marquardt term mu.
+
+    Written into arrays kept between ticks (grown when a task's row count, e.g. that of a
+    distance task over every obstacle, exceeds them): the returned W and w are views, valid
+    until the next call.
 
     Args:
         tasks: the tasks, in order.

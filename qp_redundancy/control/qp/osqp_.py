@@ -249,8 +249,7 @@ class OsqpBackend(QpBackend):
         if np.abs(K @ solution - rhs).max() > REFINE_TOLERANCE * (1.0 + np.abs(rhs).max()):
             return None
         candidate = solution[:n]
-        value = C @ candidate
-        if (value - u).max(initial=0.0) > REFINE_TOLERANCE or (l - value).max(initial=0.0) > REFINE_TOLERANCE:
+        if not self._meets_rows(candidate):
             return None
         # Multipliers: >= 0 on an upper bound, <= 0 on a lower one, free on an equality.
         sides = self._sides[: len(active)]
@@ -275,12 +274,14 @@ class OsqpBackend(QpBackend):
         residual += q
         if max(residual.max(), -residual.min()) > REFINE_TOLERANCE * (1.0 + max(q.max(), -q.min())):
             return None
+        return candidate if self._meets_rows(candidate) else None
+
+    def _meets_rows(self, candidate: np.ndarray) -> bool:
+        """Whether C x lies within [l, u] to :data:`REFINE_TOLERANCE` (for a box alone, C x is
+        x itself)."""
         value = candidate if self._identity_rows else self._C @ candidate
-        if (value - self._u).max(initial=0.0) > REFINE_TOLERANCE or (self._l - value).max(
-            initial=0.0
-        ) > REFINE_TOLERANCE:
-            return None
-        return candidate
+        above = (value - self._u).max(initial=0.0) > REFINE_TOLERANCE
+        return not (above or (self._l - value).max(initial=0.0) > REFINE_TOLERANCE)
 
     def _allocate(self, key: tuple[int, int, int, int, bool]) -> None:
         """Buffers and the fixed pattern for a new problem shape; the next solve sets up."""
