@@ -324,7 +324,8 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from .harness.bench import format_benchmark, run_benchmark
+    from .harness.bench import run_benchmark
+    from .harness.bench_format import format_benchmark
     from .harness.results import write_atomic
     from .harness.results.files import json_text
 

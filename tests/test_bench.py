@@ -56,10 +56,10 @@ def test_bench_command_prints_and_writes_every_figure(tmp_path, capsys) -> None:
     figures = json.loads(out.read_text())
     qp = {"weighted_qp", "hierarchical_qp", "safety_first_qp"}
     assert set(figures["controllers"]) == (
-        {"pinv_midpoint", "pinv_obstacle", "mink_ik", "safe_qp"} | qp | {f"{n}_daqp_exact" for n in qp}
+        {"pinv_midpoint", "pinv_obstacle", "mink_ik", "safe_qp", "preview_qp"} | qp | {f"{n}_daqp_exact" for n in qp}
     )
     for name, row in figures["controllers"].items():
-        assert row["median_us"] > 0 and row["p99_us"] >= row["median_us"]
+        assert row["median_us"] > 0 and row["p99_us"] >= row["median_us"] and row["mean_us"] > 0
         if name in qp or name.startswith("pinv") or name.endswith("_exact"):
             expected = "none" if name.startswith("pinv") else "daqp_exact" if "exact" in name else "osqp"
             assert row["solver"] == expected
@@ -89,4 +89,10 @@ def test_bench_command_prints_and_writes_every_figure(tmp_path, capsys) -> None:
         "scaling_128_vs_2",
         "exactness_osqp_rad_s",
         "exactness_exact_rad_s",
+        "safe_vs_pseudoinverse",
+        "preview_mean_vs_pseudoinverse",
     }
+    ratios = figures["ratios"]
+    rows = figures["controllers"]
+    assert ratios["safe_vs_pseudoinverse"] == rows["safe_qp"]["median_us"] / rows["pinv_midpoint"]["median_us"]
+    assert ratios["preview_mean_vs_pseudoinverse"] == rows["preview_qp"]["mean_us"] / rows["pinv_midpoint"]["mean_us"]

@@ -280,6 +280,12 @@ def test_feasible_split_counts_only_scenes_above_the_ceiling_threshold(tmp_path)
         assert figures["successes"] == sum(r["success"] for r in kept)
         ratios = [r["min_clearance_m"] / r["ceiling_m"] for r in kept]
         assert figures["clearance_ratio_median"] == pytest.approx(float(np.median(ratios)))
+        bounds = [min(r["ceiling_m"], r["start_clearance_m"]) for r in kept]
+        start_aware = [r["min_clearance_m"] / b for r, b in zip(kept, bounds)]
+        assert figures["start_aware_ratio_median"] == pytest.approx(float(np.median(start_aware)))
+        if all(r["min_clearance_m"] >= 0.0 for r in kept):  # a smaller bound, a larger ratio
+            assert figures["start_aware_ratio_median"] >= figures["clearance_ratio_median"] - 1e-12
     summary = summarise(outcome, rows)
     assert summary["feasible"]["controllers"].keys() == split.keys()
-    assert "clearance / ceiling, median" in write_benchmark_results(outcome, tmp_path / "out", 0.0)
+    written = write_benchmark_results(outcome, tmp_path / "out", 0.0)
+    assert "clearance / ceiling, median" in written and "start pose's clearance" in written

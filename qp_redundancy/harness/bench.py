@@ -34,7 +34,7 @@ from ..errors import ConfigError
 from .config import Experiment, load_experiment
 from .exactness import exactness
 from .runner import build_scene, build_trajectory, run_experiment
-from .tick_components import format_components, tick_components
+from .tick_components import tick_components
 
 # The naive path solves with the same OSQP settings, from a cold start every tick.
 NAIVE_SETTINGS = {k: v for k, v in DEFAULT_SETTINGS.items() if k != "warm_starting"}
@@ -57,6 +57,12 @@ TARGETS = {
     "exactness_osqp_rad_s": ("OSQP within 1e-6 rad/s of the exact solution (nominal and binding)", 1e-6, "<="),
     "exactness_exact_rad_s": ("exact backend within 1e-9 rad/s of the exact solution", 1e-9, "<="),
     "long_horizon_peak_rss_mb": ("long_horizon.yaml peak resident memory <= 200 MB", 200.0, "<="),
+    "safe_vs_pseudoinverse": ("safe_qp tick <= 3 x the pseudoinverse law's", 3.0, "<="),
+    "preview_mean_vs_pseudoinverse": (
+        "preview_qp mean tick (its replanning every few ticks included) <= 10 x the pseudoinverse law's mean",
+        10.0,
+        "<=",
+    ),
 }
 
 
@@ -114,6 +120,11 @@ class Timing:
     @property
     def p99_us(self) -> float:
         return float(np.percentile(self.samples_us, 99))
+
+    @property
+    def mean_us(self) -> float:
+        """The mean: what a controller that does more on some ticks costs per tick."""
+        return float(np.mean(self.samples_us))
 
 
 def _timed(controller: Controller, state: State, reference: Reference) -> tuple[np.ndarray, float]:
@@ -291,6 +302,7 @@ def run_benchmark(
                 "solver": solvers[name] or "none",
                 "median_us": timings[name].median_us,
                 "p99_us": timings[name].p99_us,
+                "mean_us": timings[name].mean_us,
             }
             for name, (controller, _) in controllers.items()
             if name not in ("naive_mink_osqp", "mink_daqp")
@@ -326,6 +338,13 @@ def run_benchmark(
         "mink_daqp_vs_weighted": timings["mink_daqp"].median_us / weighted,
         "scaling_128_vs_2": scaling["128"] / scaling["2"],
     }
+    for key, kind, statistic in (
+        ("safe_vs_pseudoinverse", "safe_qp", "median_us"),
+        ("preview_mean_vs_pseudoinverse", "preview_qp", "mean_us"),
+    ):
+        match = next((n for n, s in experiment.controllers.items() if s.type == kind), None)
+        if match is not None:
+            ratios[key] = getattr(timings[match], statistic) / getattr(timings[pinv], statistic)
     if hierarchical:
         result["hierarchical"] = hierarchical
         ratios["hierarchical_vs_weighted"] = timings[hierarchical].median_us / weighted
@@ -348,52 +367,3 @@ def run_benchmark(
         if key in figures
     }
     return result
-
-
-def format_benchmark(result: dict[str, Any]) -> str:
-    lines = [
-        f"tick times over {result['ticks']} ticks of the comparison scenario, loop driven by "
-        f"{result['driver']}, every controller timed on the same ticks:",
-        "",
-        f"{'controller':<30} {'type':<16} {'solver':<11} {'median_us':>10} {'p99_us':>10}",
-    ]
-    for name, row in result["controllers"].items():
-        lines.append(
-            f"{name:<30} {row['type']:<16} {row['solver']:<11} {row['median_us']:>10.1f} {row['p99_us']:>10.1f}"
-        )
-    for name, solver in (("naive_mink_osqp", "osqp"), ("mink_daqp", "daqp")):
-        row = result[name]
-        lines.append(f"{name:<30} {'mink.solve_ik':<16} {solver:<11} {row['median_us']:>10.1f} {row['p99_us']:>10.1f}")
-    exact = result["exactness_rad_s"]
-    memory = result["long_horizon_peak_rss_mb"]
-    lines += [
-        "",
-        f"persistent vs naive joint velocities: max |difference| {result['naive_max_deviation_rad_s']:.2e} rad/s",
-        "scaling (weighted QP, one distance task covering every obstacle), median tick: "
-        + ", ".join(f"{k} obstacles {v:.1f} us" for k, v in result["scaling_us"].items()),
-        f"worst case (every arm-obstacle pair near: the distance task's reach {ALL_NEAR_REACH_M:g} m), median tick: "
-        + ", ".join(f"{k} obstacles {v:.1f} us" for k, v in result["all_near_us"].items()),
-        f"comparison experiment wall time ({result['compare_ticks']} ticks per controller, metrics included): "
-        f"{result['compare_wall_s']:.2f} s",
-        "max |qdot - qdot_exact| over every tick (weighted and hierarchical QP; binding: velocity_limit 0.3 rad/s): "
-        + (
-            ", ".join(f"{k} nominal {v['nominal']:.1e}, binding {v['binding']:.1e} rad/s" for k, v in exact.items())
-            if exact is not None
-            else "not measured (the exact reference needs quadprog: pip install qp-redundancy[test])"
-        ),
-        "long_horizon.yaml peak resident memory: " + ("not measured" if memory is None else f"{memory:.0f} MB"),
-        "",
-    ]
-    if result.get("components_us"):
-        lines += [
-            "where one tick goes (each controller on its own loop):",
-            format_components(result["components_us"]),
-            "",
-        ]
-    lines += [
-        "targets (ratios of medians from this run):",
-    ]
-    for target in result["targets"].values():
-        verdict = "met" if target["met"] else "NOT MET"
-        lines.append(f"  {target['text']}: {target['ratio']:.3g} (limit {target['limit']:g}) {verdict}")
-    return "\n".join(lines)

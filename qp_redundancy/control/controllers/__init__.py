@@ -7,6 +7,7 @@ from typing import Any
 from .base import CONTROLLER_TYPES, Controller, parse_controller, register_controller
 from .hierarchical_qp import HierarchicalQpController, HierarchicalQpParams
 from .mink_ik import MinkIkController, MinkIkParams
+from .preview_qp import PreviewQpController, PreviewQpParams
 from .pseudoinverse import PseudoinverseController, PseudoinverseParams
 from .qp_stack import QpController, QpParams
 from .safe_qp import SafeQpController, SafeQpParams
@@ -34,6 +35,8 @@ __all__ = [
     "HierarchicalQpParams",
     "MinkIkController",
     "MinkIkParams",
+    "PreviewQpController",
+    "PreviewQpParams",
     "PseudoinverseController",
     "PseudoinverseParams",
     "QpController",

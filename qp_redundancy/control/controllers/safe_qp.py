@@ -301,7 +301,7 @@ class SafeQpController(Controller[SafeQpParams]):
         f = -(J.T @ (target - position) + p.secondary_weight * dq_sec)
         dq = self.solve(state, H, f, rows)
         if p.second_order:
-            dq = self.second_order_step(state.q, dq, target, rows, J)
+            dq = self.second_order_step(state.q, dq, target, rows, J, H, f)
         dq = self.exact_safe_step(state.q, dq, pairs)
         return np.asarray(dq / dt)
 
@@ -360,12 +360,35 @@ class SafeQpController(Controller[SafeQpParams]):
         return np.zeros_like(dq)
 
     def second_order_step(
-        self, q: np.ndarray, dq: np.ndarray, target: np.ndarray, rows: HardRows, J: np.ndarray
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        target: np.ndarray,
+        rows: HardRows,
+        J: np.ndarray,
+        H: np.ndarray | None = None,
+        f: np.ndarray | None = None,
     ) -> np.ndarray:
-        """The step dq + t J^T (J J^T)^-1 (p* - p(q + dq)), t in [0, 1] as large as the rows allow."""
-        model, data = self.scene.model, self._data
+        """The step dq + J^T (J J^T)^-1 r, r = p* - p(q + dq), when every hard row allows it.
+
+        Otherwise (typically a joint at its speed bound), the QP is solved again with the
+        target moved by r (f - J^T r: the same rows, the residual spread over the joints that
+        are free) when ``H`` and ``f`` are given, and the candidate whose predicted end-effector
+        position p(q + dq') is closer to p* is kept, against dq + t J^T (J J^T)^-1 r with the
+        largest t in [0, 1] that keeps every row."""
+        model, data, site = self.scene.model, self._data, self.scene.ee_site_id
         data.qpos[:] = q + dq
         mujoco.mj_kinematics(model, data)
-        residual = target - data.site_xpos[self.scene.ee_site_id]
+        residual = target - data.site_xpos[site]
         correction = J.T @ (inverse_3x3(J @ J.T) @ residual)
-        return np.asarray(dq + rows.max_step(dq, correction) * correction)
+        t = rows.max_step(dq, correction)
+        scaled = np.asarray(dq + t * correction)
+        if t >= 1.0 or H is None or f is None:
+            return scaled
+        resolved = self.solve(None, H, f - J.T @ residual, rows)
+        errors = []
+        for candidate in (scaled, resolved):
+            data.qpos[:] = q + candidate
+            mujoco.mj_kinematics(model, data)
+            errors.append(float(np.linalg.norm(target - data.site_xpos[site])))
+        return resolved if errors[1] < errors[0] else scaled

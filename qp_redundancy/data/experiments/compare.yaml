@@ -40,3 +40,6 @@ controllers:
     type: safe_qp              # recommended: hard velocity-damper rows that zero velocity always
                                # meets, least-squares tracking under them, clearance ascent and the
                                # clearance-maximising posture in the null space, second-order step
+  preview_qp:
+    type: preview_qp           # safe_qp guided by a receding-horizon posture plan over the next
+                               # 0.5 s of the reference (a QP of 80 variables every 5 ticks)

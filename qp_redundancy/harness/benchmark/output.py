@@ -79,13 +79,17 @@ def feasible_table(feasible: dict[str, Any]) -> str:
     split's threshold (``summary["feasible"]``)."""
     threshold_cm = feasible["ceiling_min_m"] * 1e2
     lines = [
-        f"| controller | ceiling >= {threshold_cm:g} cm: success | clearance / ceiling, median |",
-        "|---|---|---|",
+        f"| controller | ceiling >= {threshold_cm:g} cm: success | clearance / ceiling, median "
+        "| clearance / min(ceiling, start pose's clearance), median |",
+        "|---|---|---|---|",
     ]
     for name, c in feasible["controllers"].items():
         success = f"{c['successes']}/{c['n']} = {c['success_rate'] * 100:.1f} %" if c["n"] else "-"
-        ratio = "-" if math.isnan(c["clearance_ratio_median"]) else f"{c['clearance_ratio_median']:.3f}"
-        lines.append(f"| {name} | {success} | {ratio} |")
+        ratio, start_aware = (
+            "-" if math.isnan(c[key]) else f"{c[key]:.3f}"
+            for key in ("clearance_ratio_median", "start_aware_ratio_median")
+        )
+        lines.append(f"| {name} | {success} | {ratio} | {start_aware} |")
     return "\n".join(lines)
 
 

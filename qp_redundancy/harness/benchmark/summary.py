@@ -140,9 +140,15 @@ def split_by(rows: list[dict[str, Any]], column: str, bins: tuple[float, ...]) -
 
 def feasible_split(rows: list[dict[str, Any]], ceiling_min_m: float = FEASIBLE_CEILING_M) -> dict[str, dict[str, Any]]:
     """Per controller, on the scenes whose feasibility ceiling c is at least ``ceiling_min_m``:
-    n, successes, the success rate and the median of the clearance ratio
+    n, successes, the success rate and the medians of the clearance ratios
 
-        r = min clearance / c   (1: the controller kept all the clearance the geometry allows).
+        r = min clearance / c   (1: the controller kept all the clearance the geometry allows),
+        r_s = min clearance / min(c, c_0)
+
+    with c_0 the clearance of the start pose: c maximises over configurations at every point,
+    the first one included, while every run starts from the fixed start pose, so no controller
+    keeps more than c_0; r_s measures against that bound (the same scenes, less any whose start
+    pose touches an obstacle, c_0 <= 0).
 
     Rows without a ceiling (not computed, or a scene that failed to run) are left out.
     """
@@ -159,10 +165,13 @@ def feasible_split(rows: list[dict[str, Any]], ceiling_min_m: float = FEASIBLE_C
         ]
         successes = sum(bool(r["success"]) for r in mine)
         ratios = [r["min_clearance_m"] / r["ceiling_m"] for r in mine]
+        bounds = [(r["min_clearance_m"], min(r["ceiling_m"], r["start_clearance_m"])) for r in mine]
+        start_aware = [kept / bound for kept, bound in bounds if bound > 0.0]
         out[name] = {
             "n": len(mine),
             "successes": successes,
             "success_rate": successes / len(mine) if mine else math.nan,
             "clearance_ratio_median": float(np.median(ratios)) if ratios else math.nan,
+            "start_aware_ratio_median": float(np.median(start_aware)) if start_aware else math.nan,
         }
     return out
