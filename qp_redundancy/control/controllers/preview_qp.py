@@ -43,7 +43,7 @@ class PreviewQpParams(SafeQpParams):
     horizon_steps: Annotated[int, Ge(1)] = 10
     horizon_step_time: Annotated[float, Gt(0.0)] = 0.05
     plan_speed: Annotated[float, Gt(0.0)] = 2.0
-    plan_gain: Annotated[float, Ge(0.0)] = 10.0
+    plan_gain: Annotated[float, Ge(0.0)] = 0.0
     plan_follow_speed: Annotated[float, Gt(0.0)] = 3.0
     plan_tracking_weight: Annotated[float, Gt(0.0)] = 1e5
     plan_effort_weight: Annotated[float, Ge(0.0)] = 1e-3
