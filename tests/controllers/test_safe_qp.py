@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import qpsolvers
 
-from qp_redundancy.control.controllers import SafeQpController
+from qp_redundancy.control.controllers import PreviewQpController, SafeQpController
 from qp_redundancy.control.controllers.hard_rows import HardRows
 from qp_redundancy.control.limits import VelocityDamperLimit
 from qp_redundancy.control.pairs import lever_bound_m, measure_pairs
@@ -190,15 +190,19 @@ def test_rates_beyond_one_tick_are_refused() -> None:
     assert error.value.key == "damper_gain"
 
 
-def test_report_scene_precision_clearance_and_limits() -> None:
-    log = run_controller(SafeQpController(DT), trajectory=report_trajectory(10))
+@pytest.mark.parametrize(
+    ("controller_type", "min_clearance_m"),
+    [(SafeQpController, 0.055), (PreviewQpController, 0.06)],  # the target is 0.06 m; see README
+)
+def test_report_scene_precision_clearance_and_limits(controller_type: type, min_clearance_m: float) -> None:
+    log = run_controller(controller_type(DT), trajectory=report_trajectory(10))
     assert_limits_hold_every_tick(log)
     metrics = compute_metrics(log)
     error, _ = tick_series(log)
     assert metrics["solver_failures"] == 0 and not log.events
     assert error[int(round(0.1 / DT)) :].max() <= 20e-6  # after the first 0.1 s, every period
     assert max(metrics["endpoint_errors_m"]) <= 16e-6  # every arrival at PA and PB
-    assert metrics["min_clearance_m"] >= 0.055  # issue's target is 0.06 m; see README
+    assert metrics["min_clearance_m"] >= min_clearance_m
     assert metrics["periods_completed"] == 10
 
 
