@@ -289,3 +289,25 @@ def test_feasible_split_counts_only_scenes_above_the_ceiling_threshold(tmp_path)
     assert summary["feasible"]["controllers"].keys() == split.keys()
     written = write_benchmark_results(outcome, tmp_path / "out", 0.0)
     assert "clearance / ceiling, median" in written and "start pose's clearance" in written
+
+
+def test_start_aware_ratio_uses_the_start_pose_bound_and_skips_a_touching_start() -> None:
+    """min clearance / min(ceiling, start clearance): the start pose's clearance bounds what
+    any run keeps; a scene whose start pose touches (c_0 <= 0) has no ratio."""
+
+    def row(kept: float, ceiling: float, start: float) -> dict:
+        return {
+            "controller": "c",
+            "status": "ok",
+            "success": True,
+            "ceiling_m": ceiling,
+            "min_clearance_m": kept,
+            "start_clearance_m": start,
+        }
+
+    rows = [row(0.02, 0.05, 0.025), row(0.03, 0.04, 0.08), row(0.01, 0.03, 0.0), row(0.04, 0.06, 0.05)]
+    figures = feasible_split(rows, 0.02)["c"]
+    assert figures["n"] == 4  # the scene set is the ceiling's
+    assert figures["clearance_ratio_median"] == pytest.approx(float(np.median([0.4, 0.75, 1 / 3, 2 / 3])))
+    # 0.02 / 0.025, 0.03 / 0.04, 0.04 / 0.05; the touching start has none.
+    assert figures["start_aware_ratio_median"] == pytest.approx(0.8)

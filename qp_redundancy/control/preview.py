@@ -15,7 +15,9 @@ from one replanning to the next. With q_k = qbar_k + delta_k and clearance level
           c_k <= c_max
           q_min <= q_k <= q_max,   |q_k - q_{k-1}| <= h v_plan      (per joint)
 
-q_k = q_0 for every k (standing still) meets every constraint, so the QP is always feasible.
+q_k = q_0 for every k (standing still) meets every constraint, so the QP is always feasible
+(a q_0 outside its joint range widens that range to include it, as the joint box of the
+controller does).
 Each c_k is the linearised clearance at t_k, capped at c_max: the plan trades tracking against
 the clearance of every instant of the horizon, so a posture change that the path will need
 later starts now, within the speed budget. The plan only guides what tracking leaves free;
@@ -53,7 +55,7 @@ class PlanWeights:
 
     tracking: float = 1e5
     effort: float = 1e-3
-    trust: float = 1e-3
+    trust: float = 0.03
     clearance_cap: float = 0.10
     clearance_curvature: float = 1e-3
 
@@ -77,9 +79,10 @@ class Plan:
         return np.asarray((1.0 - w) * Q[k] + w * Q[k + 1])
 
     def velocity(self, time: float) -> np.ndarray:
-        """dq/dt (rad/s) of the segment holding ``time`` (zero beyond the plan's end)."""
+        """dq/dt (rad/s) of the segment holding ``time`` (zero outside the plan, where
+        :meth:`position` holds its ends)."""
         times, Q = self.times, self.configurations
-        if time >= times[-1]:
+        if time < times[0] or time >= times[-1]:
             return np.zeros(Q.shape[1])
         k = max(0, int(np.searchsorted(times, time, side="right")) - 1)
         return np.asarray((Q[k + 1] - Q[k]) / (times[k + 1] - times[k]))
@@ -121,7 +124,6 @@ class PosturePlanner:
         self.backend = DaqpBackend()
         self.plan: Plan | None = None
         self.failures = 0
-        self.levels = np.zeros(self.steps)  # c_1..c_N (m) of the last solved plan
         w, nv, N = self.weights, scene.nv, self.steps
         n_q = nv * N
         self._n_q = n_q
@@ -139,15 +141,19 @@ class PosturePlanner:
         self._P0[:n_q, :n_q] = 2.0 * w.effort * (D.T @ D) + 2.0 * w.trust * np.eye(n_q)
         self._P0[n_q:, n_q:] = 2.0 * w.clearance_curvature * np.eye(N)
 
+    def joint_range(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The joint range (rad), widened to include ``q`` where it lies outside."""
+        return np.minimum(self.scene.joint_lower, q), np.maximum(self.scene.joint_upper, q)
+
     def nominal(self, time: float, q: np.ndarray) -> np.ndarray:
         """qbar_1..qbar_N (rad): the previous plan at t + k h, shifted by the current
-        deviation q - plan(t) and clipped into the joint range (q itself without a plan)."""
+        deviation q - plan(t) and clipped into :meth:`joint_range` (q itself without a plan)."""
         N, h = self.steps, self.h
         if self.plan is None:
             return np.tile(q, (N, 1))
         offset = q - self.plan.position(time)
         rows = np.array([self.plan.position(time + k * h) for k in range(1, N + 1)]) + offset
-        return np.asarray(np.clip(rows, self.scene.joint_lower, self.scene.joint_upper))
+        return np.asarray(np.clip(rows, *self.joint_range(q)))
 
     def problem(self, time: float, q: np.ndarray, nominal: np.ndarray) -> QpProblem:
         """The QP in x = (delta_1..delta_N, c_1..c_N), linearised along ``nominal`` (N x nv)."""
@@ -175,13 +181,14 @@ class PosturePlanner:
         f[:n_q] += 2.0 * w.effort * (self._D.T @ steps)
         f[n_q:] = -1.0 / N
         bound = self.h * self.speed
+        lower, upper = self.joint_range(q)
         return QpProblem(
             P,
             f,
             G=np.vstack([*G_rows, self._caps]),
             h=np.concatenate([*h_rows, np.full(N, w.clearance_cap)]),
-            lb=np.concatenate([(scene.joint_lower - nominal).ravel(), -bound - steps]),
-            ub=np.concatenate([(scene.joint_upper - nominal).ravel(), bound - steps]),
+            lb=np.concatenate([(lower - nominal).ravel(), -bound - steps]),
+            ub=np.concatenate([(upper - nominal).ravel(), bound - steps]),
             B=self._B,
         )
 
@@ -192,7 +199,6 @@ class PosturePlanner:
         solution = self.backend.solve_problem(self.problem(time, q, nominal))
         if solution.found and solution.x is not None:
             Q = nominal + solution.x[: self._n_q].reshape(self.steps, -1)
-            self.levels = solution.x[self._n_q :].copy()
         else:
             self.failures += 1
             Q = nominal

@@ -50,7 +50,7 @@ def format_benchmark(result: dict[str, Any]) -> str:
             "",
         ]
     lines += [
-        "targets (ratios of medians from this run):",
+        "targets (ratios from this run: of medians, and of means for the preview controller):",
     ]
     for target in result["targets"].values():
         verdict = "met" if target["met"] else "NOT MET"

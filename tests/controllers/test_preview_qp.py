@@ -1,20 +1,25 @@
-"""The preview QP: its receding-horizon plan is always feasible and keeps the joint range and
-the plan's speed, a failed plan never touches the command, and without a reference it is the
-safe QP (its precision on the report's scene: test_safe_qp.py)."""
+"""The preview QP: its plan's QP is the one its docstring states (cost and linearised
+distances checked against MuJoCo independently), always feasible (also from outside the joint
+range) and kept in the joint range and the plan's speed; a failed plan never touches the
+command; without a reference it is the safe QP; on the report's scene the plan adds clearance
+to the safe QP's (precision: test_safe_qp.py)."""
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
 from qp_redundancy.control.controllers import PreviewQpController, SafeQpController
+from qp_redundancy.control.pairs import measure_pairs
 from qp_redundancy.control.preview import PosturePlanner
 from qp_redundancy.control.qp.base import QpSolution
 from qp_redundancy.control.scene import Scene
 from qp_redundancy.control.state import State
 from qp_redundancy.errors import ConfigError
+from qp_redundancy.harness.metrics import compute_metrics
 from tests.controllers.test_safe_qp import random_state
-from tests.helpers import DT, SCENE, report_trajectory
+from tests.helpers import DT, SCENE, report_trajectory, run_controller
 
 RNG_SEED = 20261214
 STATES = 30
@@ -116,3 +121,88 @@ def test_horizon_step_must_be_a_multiple_of_the_period() -> None:
     with pytest.raises(ConfigError) as error:
         PreviewQpController(DT, horizon_step_time=0.025)
     assert error.value.key == "horizon_step_time"
+
+
+def _independent_cost(
+    scene: Scene, planner: PosturePlanner, time: float, q: np.ndarray, nominal: np.ndarray, x: np.ndarray
+) -> float:
+    """The module docstring's cost at x = (delta, c), from MuJoCo directly (own MjData)."""
+    w, N, nv = planner.weights, planner.steps, scene.nv
+    data = mujoco.MjData(scene.model)
+    delta, levels = x[: N * nv].reshape(N, nv), x[N * nv :]
+    Q = nominal + delta
+    cost = 0.0
+    for k in range(N):
+        data.qpos[:] = nominal[k]
+        mujoco.mj_kinematics(scene.model, data)
+        mujoco.mj_comPos(scene.model, data)
+        J = np.zeros((3, nv))
+        mujoco.mj_jacSite(scene.model, data, J, None, scene.ee_site_id)
+        error = data.site_xpos[scene.ee_site_id] + J @ delta[k] - planner.reference(time + (k + 1) * planner.h)
+        step = Q[k] - (q if k == 0 else Q[k - 1])
+        cost += w.tracking * error @ error + w.effort * step @ step + w.trust * delta[k] @ delta[k]
+        cost += -levels[k] / N + w.clearance_curvature * levels[k] ** 2
+    return float(cost)
+
+
+def test_plan_problem_is_the_documented_qp_and_its_distance_rows_the_linearised_distances() -> None:
+    """Differences of 1/2 x'Px + f'x between random x equal those of the documented cost, and
+    each distance row's right-hand side minus its gradient part is d(qbar_k + delta_k) to
+    second order (every pair has a row: reach 10 m)."""
+    rng = np.random.default_rng(RNG_SEED + 5)
+    scene = Scene.load(SCENE)
+    trajectory = report_trajectory(2)
+    planner = PosturePlanner(scene, scene.q0, lambda t: trajectory(t).position, 4, 0.05, 2.0, 10.0)
+    nv, N = scene.nv, planner.steps
+    q = scene.q0 + rng.normal(scale=0.05, size=nv)
+    nominal = q + rng.normal(scale=0.05, size=(N, nv))
+    problem = planner.problem(0.2, q, nominal)
+    assert problem.G is not None and problem.h is not None
+    xs = [np.concatenate([rng.normal(scale=0.02, size=N * nv), rng.uniform(0.0, 0.1, N)]) for _ in range(4)]
+    quadratic = [0.5 * x @ problem.P @ x + problem.q @ x for x in xs]
+    documented = [_independent_cost(scene, planner, 0.2, q, nominal, x) for x in xs]
+    for k in range(1, 4):
+        assert quadratic[k] - quadratic[0] == pytest.approx(documented[k] - documented[0], rel=1e-9, abs=1e-9)
+    # The distance rows: -grad d . delta_k + c_k <= dbar, so dbar - (-grad d . delta_k) ~ d(qbar_k + delta_k).
+    delta = rng.normal(scale=1e-4, size=(N, nv))
+    rows_per_step = len(problem.h[:-N]) // N
+    checked = 0
+    for k in range(N):
+        rows = slice(k * rows_per_step, (k + 1) * rows_per_step)
+        assert np.all(problem.G[rows, nv * N + k] == 1.0)
+        predicted = problem.h[rows] - problem.G[rows, k * nv : (k + 1) * nv] @ delta[k]
+        planner.kinematics.update(nominal[k] + delta[k])
+        exact = measure_pairs(planner.kinematics, 10.0).distances
+        assert exact.shape == predicted.shape
+        np.testing.assert_allclose(predicted, exact, atol=2e-7)  # |delta| ~ 1e-4 rad: second order
+        moved = np.abs(exact - problem.h[rows]).max()
+        assert moved > 1e-6  # the step moved the distances: the gradient term mattered
+        checked += len(exact)
+    assert checked >= N * 10
+
+
+def test_the_plan_is_feasible_from_outside_the_joint_range() -> None:
+    scene = Scene.load(SCENE)
+    trajectory = report_trajectory(2)
+    planner = PosturePlanner(scene, scene.q0, lambda t: trajectory(t).position, 6, 0.05, 2.0, 0.2)
+    q = scene.q0.copy()
+    q[1] = scene.joint_lower[1] - 0.2  # beyond what one step of h v_plan could bring back
+    for _ in range(2):  # without a plan, then from it
+        plan = planner.replan(0.1, q)
+        assert planner.failures == 0
+        assert np.abs(np.diff(plan.configurations, axis=0)).max() <= planner.h * planner.speed + 1e-9
+        lower, upper = np.minimum(scene.joint_lower, q), np.maximum(scene.joint_upper, q)
+        assert np.all(plan.configurations >= lower - 1e-9) and np.all(plan.configurations <= upper + 1e-9)
+
+
+def test_preview_off_and_a_reach_below_the_cap_are_refused() -> None:
+    for kwargs, key in (({"preview": False}, "preview"), ({"plan_reach": 0.05}, "plan_reach")):
+        with pytest.raises(ConfigError) as error:
+            PreviewQpController(DT, **kwargs)
+        assert error.value.key == key
+
+
+def test_on_the_report_scene_the_plan_adds_clearance_to_the_safe_qp() -> None:
+    safe = compute_metrics(run_controller(SafeQpController(DT), trajectory=report_trajectory(3)))
+    preview = compute_metrics(run_controller(PreviewQpController(DT), trajectory=report_trajectory(3)))
+    assert preview["min_clearance_m"] > safe["min_clearance_m"] + 2e-4

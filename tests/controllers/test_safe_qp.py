@@ -217,3 +217,63 @@ def test_waypoint_path_is_previewed_without_a_posture_map() -> None:
     error, clearance = tick_series(log)
     assert not log.events and clearance.min() > 0.0
     assert error[int(round(1.0 / DT)) :].max() <= 20e-6  # after the approach from the start pose
+
+
+def test_second_order_resolve_under_a_truncating_row_keeps_the_rows_and_reports_only_what_it_uses(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A speed box that truncates the chord-Newton correction: the re-solve's command is kept
+    only if it predicts a smaller error, meets the rows, and its retry is reported once; a
+    re-solve that needed the last resort is dropped without an event."""
+    from qp_redundancy.control.controllers.hard_rows import RowSolution
+
+    scene = Scene.load(SCENE)
+    controller = SafeQpController(DT)
+    trajectory = report_trajectory(1)
+    controller.attach_trajectory(trajectory)
+    controller.reset(scene, scene.q0)
+    q = scene.q0.copy()
+    rows = rows_at(controller, q)
+    J = controller.kinematics.ee_jacobian().copy()
+    target = controller.kinematics.ee_position() + np.array([0.0, 0.03, 0.0])  # 3 cm: curvature shows
+    H = J.T @ J + controller.params.secondary_weight * np.eye(scene.nv)
+    f = -(J.T @ (target - controller.kinematics.ee_position()))
+    dq = controller.solve(None, H, f, rows)
+    # The joint the correction moves most held at the first step's own extent: the correction
+    # cannot be added in full, the other joints can take it.
+    correction = J.T @ np.linalg.solve(J @ J.T, target - _fk(scene, q + dq))
+    j = int(np.argmax(np.abs(correction)))
+    lb, ub = rows.lb.copy(), rows.ub.copy()
+    lb[j], ub[j] = min(dq[j], 0.0) - 1e-12, max(dq[j], 0.0) + 1e-12
+    tight = HardRows(lb, ub, rows.G, rows.h)
+    state = State(3, 0.03, q)
+    step = tight.max_step(dq, correction)
+    assert step < 1.0  # the row truncates the correction
+    scaled = dq + step * correction
+    real_solve = controller.solver.solve
+    for path in ("retry", "last_resort"):
+        controller.events.clear()
+        monkeypatch.setattr(
+            controller.solver, "solve", lambda H_, f_, r_, path=path: RowSolution(real_solve(H_, f_, r_).dq, path)
+        )
+        out = controller.second_order_step(state, dq, target, tight, J, H, f)
+        assert tight.violation(out) <= 1e-7
+        kinds = [e.kind for e in controller.events]
+        if path == "last_resort":
+            assert kinds == []
+            np.testing.assert_allclose(out, scaled, atol=1e-12)
+            continue
+        error = np.linalg.norm(target - _fk(scene, q + out))
+        assert error <= np.linalg.norm(target - _fk(scene, q + scaled)) + 1e-15
+        assert kinds == ([] if np.allclose(out, scaled, atol=1e-14) else ["solver_retry"])
+        controller.second_order_step(state, dq, target, tight, J, H, f)
+        assert [e.kind for e in controller.events].count("solver_retry") == kinds.count("solver_retry")  # once a tick
+        resolved_out = out
+    assert not np.allclose(resolved_out, scaled)  # the re-solve was better here: the branch was exercised
+
+
+def _fk(scene: Scene, q: np.ndarray) -> np.ndarray:
+    data = mujoco.MjData(scene.model)
+    data.qpos[:] = q
+    mujoco.mj_kinematics(scene.model, data)
+    return data.site_xpos[scene.ee_site_id].copy()

@@ -10,7 +10,8 @@ from .mink_ik import MinkIkController, MinkIkParams
 from .preview_qp import PreviewQpController, PreviewQpParams
 from .pseudoinverse import PseudoinverseController, PseudoinverseParams
 from .qp_stack import QpController, QpParams
-from .safe_qp import SafeQpController, SafeQpParams
+from .safe_qp import SafeQpController
+from .safe_qp_params import SafeQpParams
 from .weighted_qp import WeightedQpController, WeightedQpParams
 
 

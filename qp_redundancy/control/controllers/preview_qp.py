@@ -12,7 +12,8 @@ from ...errors import ConfigError
 from ..params import Ge, Gt, join
 from ..preview import PlanWeights, PosturePlanner
 from .base import register_controller
-from .safe_qp import SafeQpController, SafeQpParams
+from .safe_qp import SafeQpController
+from .safe_qp_params import SafeQpParams
 
 if TYPE_CHECKING:
     from ..pairs import PairSet
@@ -45,15 +46,26 @@ class PreviewQpParams(SafeQpParams):
     plan_speed: Annotated[float, Gt(0.0)] = 2.0
     plan_gain: Annotated[float, Ge(0.0)] = 0.0
     plan_follow_speed: Annotated[float, Gt(0.0)] = 3.0
-    plan_tracking_weight: Annotated[float, Gt(0.0)] = 1e5
-    plan_effort_weight: Annotated[float, Ge(0.0)] = 1e-3
-    plan_trust_weight: Annotated[float, Gt(0.0)] = 0.03
-    plan_clearance_cap: Annotated[float, Gt(0.0)] = 0.10
+    plan_tracking_weight: Annotated[float, Gt(0.0)] = PlanWeights.tracking
+    plan_effort_weight: Annotated[float, Ge(0.0)] = PlanWeights.effort
+    plan_trust_weight: Annotated[float, Gt(0.0)] = PlanWeights.trust
+    plan_clearance_cap: Annotated[float, Gt(0.0)] = PlanWeights.clearance_cap
     plan_reach: Annotated[float, Gt(0.0)] = 0.20
     plan_iterations_at_reset: Annotated[int, Ge(1)] = 5
 
 
-def _stride(params: PreviewQpParams, dt: float, source: str, key: str) -> int:
+def _check(params: PreviewQpParams, dt: float, source: str, key: str) -> int:
+    """The replanning stride (ticks); ConfigError where the plan cannot be made: h not a
+    multiple of dt, no preview of the reference, or pairs without a row although they could
+    bound a clearance level (reach below c_max)."""
+    if not params.preview:
+        raise ConfigError(source, join(key, "preview"), "expected true: preview_qp plans over the reference ahead")
+    if params.plan_reach < params.plan_clearance_cap:
+        raise ConfigError(
+            source,
+            join(key, "plan_reach"),
+            f"expected a value >= plan_clearance_cap ({params.plan_clearance_cap:g} m), got {params.plan_reach!r}",
+        )
     stride = params.horizon_step_time / dt
     if abs(stride - round(stride)) > 1e-9 or round(stride) < 1:
         raise ConfigError(
@@ -89,18 +101,19 @@ class PreviewQpController(SafeQpController):
 
     def __init__(self, dt: float, params: PreviewQpParams | None = None, **kwargs: object):
         super().__init__(dt, params, **kwargs)
-        self._plan_stride = _stride(self.params, self.dt, "<arguments>", "")
+        self._plan_stride = _check(self.params, self.dt, "<arguments>", "")
 
     @classmethod
     def check_scene(cls, params: SafeQpParams, scene: Scene, dt: float, source: str, key: str) -> None:
         super().check_scene(params, scene, dt, source, key)
         assert isinstance(params, PreviewQpParams)
-        _stride(params, dt, source, key)
+        _check(params, dt, source, key)
 
     def reset(self, scene: Scene, q0: np.ndarray) -> None:
         super().reset(scene, q0)
         p = self.params
         self._tick = 0
+        self._reported_failures = 0
         self.planner: PosturePlanner | None = None
         if self.trajectory is None or not scene.obstacle_ids:
             return
@@ -120,10 +133,12 @@ class PreviewQpController(SafeQpController):
         planner = self.planner
         if planner is not None:
             if self._tick % self._plan_stride == 0:
-                failures = planner.failures
                 planner.replan(state.time, state.q)
-                if planner.failures > failures:
-                    self._report(state, "plan_failure", "posture plan: DAQP failed; the previous plan is kept")
+                # Failures of the first plan's iterations at reset are reported here too.
+                if planner.failures > self._reported_failures:
+                    count = planner.failures - self._reported_failures
+                    self._report(state, "plan_failure", f"posture plan: DAQP failed ({count}x); the nominal is kept")
+                    self._reported_failures = planner.failures
             self._tick += 1
         return super().__call__(state, reference)
 

@@ -6,8 +6,7 @@ inside the tick for precision."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING
 
 import mink
 import mujoco
@@ -18,10 +17,11 @@ from ..clearance import ClearancePostureMap, soft_min_gradient
 from ..kinematics import Kinematics
 from ..limits import JointBoxLimit, VelocityDamperLimit
 from ..pairs import REACH_MARGIN_M, PairSet, closest_distance, lever_bound_m, measure_pairs
-from ..params import Ge, Gt, Le, join
+from ..params import join
 from ..trajectory import LineTrajectory
 from .base import Controller, register_controller
 from .hard_rows import HardRows, RowSolver, inverse_3x3
+from .safe_qp_params import SafeQpParams, check_rates
 
 if TYPE_CHECKING:
     from ..paths import Trajectory
@@ -32,99 +32,13 @@ if TYPE_CHECKING:
 _BACKTRACK_HALVINGS = 7
 # Exact distances are queried up to this (m); every requirement is far below it.
 _CHECK_CUTOFF_M = 1.0
-# k dt may exceed 1 by rounding only.
-_RATE_TOLERANCE = 1e-12
-
-
-@dataclass
-class SafeQpParams:
-    """Parameters of ``safe_qp`` (equations in :class:`SafeQpController`).
-
-    Attributes:
-        gain: end-effector feedback gain k (1/s); alpha = k dt is the fraction of the current
-            error removed in one tick (k dt <= 1; 100 at dt = 0.01 s is dead-beat).
-        second_order: re-linearise once inside the tick (a chord-Newton correction from the
-            predicted configuration q + dq, kept inside every hard row).
-        safety_distance: d_s (m), the distance the velocity damper never lets the arm cross.
-        detection_distance: d_i (m); arm-obstacle pairs closer than this get a hard row.
-        damper_gain: k_d (1/s) of the damper d' >= -k_d (d - d_s) (k_d dt <= 1).
-        clearance_gain: k_c (rad^2/(m s)); null-space ascent dq_c = k_c dt grad f, with f
-            the soft minimum of all arm-obstacle distances.
-        clearance_sharpness: beta (1/m) of the soft minimum f = -1/beta log sum exp(-beta d).
-        clearance_band: pairs farther than the closest exact distance plus this (m) are left
-            out of f (their weight is below exp(-beta band)).
-        clearance_speed: cap (rad/s) on |dq_c| / dt.
-        posture_gain: k_p (1/s) of the pull q* - q towards ``posture_target``.
-        posture_target: joint positions (rad), or None for the initial configuration.
-        secondary_weight: lambda (m^2/rad^2), the weight of ||dq - dq_sec||^2 against the
-            tracking residual ||J dq - dp*||^2 (m^2); small = tracking first.
-        velocity_limit: joint-speed bound (rad/s).
-        position_limit_gain: fraction of the distance to a joint limit allowed per tick.
-        posture_map: anticipation by the clearance-maximising posture: at reset, tabulate
-            q*(s) = argmax min d over the configurations with the end effector at
-            pa + s (pb - pa) (needs the trajectory handed over before the run), and pull q
-            towards q*(s(t + lookahead)) in the null space of tracking.
-        posture_map_gain: k_m (1/s) of that pull.
-        posture_map_speed: cap (rad/s) on |k_m (q* - q)|, so that the pull never takes the
-            joint-speed budget tracking needs.
-        posture_map_points: points of the table along PA-PB.
-        posture_map_smoothness: weight (m/rad^2) anchoring each table entry to its
-            neighbour's configuration (the clearance maximum is often a plateau).
-        posture_map_lookahead: how far ahead (s) along the reference the target is read.
-        preview: read the next tick's reference from the trajectory when the loop hands it
-            over (else a Taylor extrapolation with the jerk estimated from past accelerations).
-    """
-
-    gain: Annotated[float, Ge(0.0)] = 100.0
-    second_order: bool = True
-    safety_distance: Annotated[float, Ge(0.0)] = 0.005
-    detection_distance: Annotated[float, Gt(0.0)] = 0.10
-    damper_gain: Annotated[float, Gt(0.0)] = 40.0
-    clearance_gain: Annotated[float, Ge(0.0)] = 50.0
-    clearance_sharpness: Annotated[float, Gt(0.0)] = 200.0
-    clearance_band: Annotated[float, Gt(0.0)] = 0.03
-    clearance_speed: Annotated[float, Gt(0.0)] = 20.0
-    posture_gain: Annotated[float, Ge(0.0)] = 0.0
-    posture_target: list[float] | None = None
-    secondary_weight: Annotated[float, Gt(0.0)] = 1e-4
-    velocity_limit: Annotated[float, Gt(0.0)] = math.pi
-    position_limit_gain: Annotated[float, Gt(0.0), Le(1.0)] = 0.95
-    posture_map: bool = True
-    posture_map_gain: Annotated[float, Ge(0.0)] = 10.0
-    posture_map_speed: Annotated[float, Gt(0.0)] = 3.0
-    posture_map_points: Annotated[int, Ge(3)] = 15
-    posture_map_lookahead: Annotated[float, Ge(0.0)] = 0.1
-    posture_map_smoothness: Annotated[float, Ge(0.0)] = 0.01
-    preview: bool = True
-
-
-def check_rates(params: SafeQpParams, dt: float, source: str, key: str) -> None:
-    """Check the parameters against the control period.
-
-    Args:
-        params: the parameters.
-        dt: the control period (s).
-        source: the file named in errors.
-        key: the controller's dotted key.
-
-    Raises:
-        ConfigError: k dt > 1 or k_d dt > 1 (the step would overshoot in one tick), or
-            d_i <= d_s (no pair could be detected before it is inside the margin).
-    """
-    if params.gain * dt > 1.0 + _RATE_TOLERANCE:
-        raise ConfigError(source, join(key, "gain"), f"expected gain * dt <= 1 (dt = {dt:g} s), got {params.gain!r}")
-    if params.damper_gain * dt > 1.0 + _RATE_TOLERANCE:
-        raise ConfigError(
-            source,
-            join(key, "damper_gain"),
-            f"expected damper_gain * dt <= 1 (dt = {dt:g} s), got {params.damper_gain!r}",
-        )
-    if params.detection_distance <= params.safety_distance:
-        raise ConfigError(
-            source,
-            join(key, "detection_distance"),
-            f"expected a value > safety_distance ({params.safety_distance:g}), got {params.detection_distance!r}",
-        )
+# A residual (m) below this is not worth a second QP when a row truncates the correction.
+_RESOLVE_RESIDUAL_M = 1e-9
+# The event a solve's path (RowSolution.path) is reported as.
+_PATH_EVENTS = {
+    "retry": ("solver_retry", "daqp failed; solved again (regularised daqp or OSQP)"),
+    "last_resort": ("solver_failure", "safe QP: every solver failed; least-squares step scaled into the hard rows"),
+}
 
 
 @register_controller
@@ -150,9 +64,10 @@ class SafeQpController(Controller[SafeQpParams]):
     * When the hard rows forbid tracking, the minimiser is the least-squares tracking step
       within them (the lambda term only regularises).
     * Second-order step (``second_order``): with r = p* - p(q + dq) evaluated by forward
-      kinematics, dq += t J^T (J J^T)^-1 r with the largest t in [0, 1] that keeps every hard
-      row (a chord-Newton step: J at q; its change over one tick alters the correction by
-      O(|dq|) of itself).
+      kinematics, dq += J^T (J J^T)^-1 r (a chord-Newton step: J at q; its change over one
+      tick alters the correction by O(|dq|) of itself) when every hard row allows it; else the
+      better, by predicted error |p* - p(q + dq')|, of dq + t J^T (J J^T)^-1 r (the largest t in
+      [0, 1] that keeps every row) and the QP solved again with its target moved by r.
     * Exact-distance backtracking: the command is t dq with the largest t in {1, 1/2, ...,
       1/64, 0} such that every pair keeps d(q + t dq) >= min(d(q), d_s) / 2 on its exact
       distance (checked for the pairs a travel bound cannot clear); t = 0 meets it, so d stays
@@ -301,7 +216,7 @@ class SafeQpController(Controller[SafeQpParams]):
         f = -(J.T @ (target - position) + p.secondary_weight * dq_sec)
         dq = self.solve(state, H, f, rows)
         if p.second_order:
-            dq = self.second_order_step(state.q, dq, target, rows, J, H, f)
+            dq = self.second_order_step(state, dq, target, rows, J, H, f)
         dq = self.exact_safe_step(state.q, dq, pairs)
         return np.asarray(dq / dt)
 
@@ -309,13 +224,16 @@ class SafeQpController(Controller[SafeQpParams]):
         """The argmin of 1/2 dq'H dq + f'dq under ``rows`` (see :class:`RowSolver`); reports a retry
         or a failure as an event when ``state`` is given."""
         solution = self.solver.solve(H, f, rows)
-        if state is not None and solution.path == "retry":
-            self._report(state, "solver_retry", "daqp failed; solved again (regularised daqp or OSQP)")
-        elif state is not None and solution.path == "last_resort":
-            self._report(
-                state, "solver_failure", "safe QP: every solver failed; least-squares step scaled into the hard rows"
-            )
+        if state is not None:
+            self._report_path(state, solution.path)
         return solution.dq
+
+    def _report_path(self, state: State, path: str) -> None:
+        """The event of a solve that needed a retry or the last resort, once per tick and kind."""
+        event = _PATH_EVENTS.get(path)
+        if event is None or (self.events and self.events[-1].tick == state.tick and self.events[-1].kind == event[0]):
+            return
+        self._report(state, *event)
 
     def exact_safe_step(self, q: np.ndarray, dq: np.ndarray, pairs: PairSet) -> np.ndarray:
         """The step t dq with the largest t in {1, 1/2, ..., 1/64, 0} that keeps every
@@ -361,34 +279,41 @@ class SafeQpController(Controller[SafeQpParams]):
 
     def second_order_step(
         self,
-        q: np.ndarray,
+        state: State,
         dq: np.ndarray,
         target: np.ndarray,
         rows: HardRows,
         J: np.ndarray,
-        H: np.ndarray | None = None,
-        f: np.ndarray | None = None,
+        H: np.ndarray,
+        f: np.ndarray,
     ) -> np.ndarray:
         """The step dq + J^T (J J^T)^-1 r, r = p* - p(q + dq), when every hard row allows it.
 
-        Otherwise (typically a joint at its speed bound), the QP is solved again with the
-        target moved by r (f - J^T r: the same rows, the residual spread over the joints that
-        are free) when ``H`` and ``f`` are given, and the candidate whose predicted end-effector
-        position p(q + dq') is closer to p* is kept, against dq + t J^T (J J^T)^-1 r with the
-        largest t in [0, 1] that keeps every row."""
+        Otherwise (typically a joint at its speed bound), and when |r| is worth it, the QP
+        1/2 dq'H dq + f'dq is solved again with the target moved by r (f - J^T r: the same
+        rows, the residual spread over the joints that are free), and of that and
+        dq + t J^T (J J^T)^-1 r (the largest t in [0, 1] that keeps every row) the candidate
+        whose predicted position p(q + dq') is closer to p* is kept. A re-solve that needed
+        the last-resort path is not a candidate (the first QP's step stands); one that needed
+        a retry is reported as such when it is kept."""
         model, data, site = self.scene.model, self._data, self.scene.ee_site_id
-        data.qpos[:] = q + dq
+        data.qpos[:] = state.q + dq
         mujoco.mj_kinematics(model, data)
         residual = target - data.site_xpos[site]
         correction = J.T @ (inverse_3x3(J @ J.T) @ residual)
         t = rows.max_step(dq, correction)
         scaled = np.asarray(dq + t * correction)
-        if t >= 1.0 or H is None or f is None:
+        if t >= 1.0 or float(np.linalg.norm(residual)) <= _RESOLVE_RESIDUAL_M:
             return scaled
-        resolved = self.solve(None, H, f - J.T @ residual, rows)
+        resolved = self.solver.solve(H, f - J.T @ residual, rows)
+        if resolved.path == "last_resort":
+            return scaled
         errors = []
-        for candidate in (scaled, resolved):
-            data.qpos[:] = q + candidate
+        for candidate in (scaled, resolved.dq):
+            data.qpos[:] = state.q + candidate
             mujoco.mj_kinematics(model, data)
             errors.append(float(np.linalg.norm(target - data.site_xpos[site])))
-        return resolved if errors[1] < errors[0] else scaled
+        if errors[1] >= errors[0]:
+            return scaled
+        self._report_path(state, resolved.path)
+        return resolved.dq

@@ -33,7 +33,9 @@ EXACT_SETTINGS: dict[str, float] = {
     # DAQP treats rows whose normalised norm^2 is below this as zero and H as diagonal when
     # its off-diagonal entries are; 1e-14 keeps every genuine entry.
     "zero_tol": 1e-14,
-    # A 7 to 30 variable problem never needs more; a runaway fails quickly.
+    # The controllers' 7 to 30 variable problems never need more, nor did preview_qp's plan
+    # (80 variables, about 210 rows) on any replanning of four random suites; a runaway fails
+    # quickly.
     "iter_limit": 1000,
 }
 # Failed solves that rounding at a degenerate vertex or a stale working set can explain:
