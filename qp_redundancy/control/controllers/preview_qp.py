@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated
 
@@ -12,7 +11,7 @@ from ...errors import ConfigError
 from ..params import Ge, Gt, join
 from ..preview import PlanWeights, PosturePlanner
 from .base import register_controller
-from .safe_qp import SafeQpController
+from .safe_qp import SafeQpController, capped
 from .safe_qp_params import SafeQpParams
 
 if TYPE_CHECKING:
@@ -149,7 +148,4 @@ class PreviewQpController(SafeQpController):
             return step
         p, plan = self.params, planner.plan
         follow = plan.velocity(time) + p.plan_gain * (plan.position(time + self.dt) - q)
-        speed = math.sqrt(float(follow @ follow))
-        if speed > p.plan_follow_speed:
-            follow *= p.plan_follow_speed / speed
-        return np.asarray(step + self.dt * follow)
+        return np.asarray(step + self.dt * capped(follow, p.plan_follow_speed))

@@ -41,6 +41,12 @@ _PATH_EVENTS = {
 }
 
 
+def capped(rate: np.ndarray, cap: float) -> np.ndarray:
+    """``rate`` (rad/s) scaled down to the Euclidean norm ``cap`` where it exceeds it."""
+    speed = math.sqrt(float(rate @ rate))
+    return rate * (cap / speed) if speed > cap else rate
+
+
 @register_controller
 class SafeQpController(Controller[SafeQpParams]):
     """One small dense QP per tick, solved by daqp, on the displacement dq = qdot dt (rad):
@@ -179,19 +185,11 @@ class SafeQpController(Controller[SafeQpParams]):
         p, dt = self.params, self.dt
         step = dt * p.posture_gain * (self.posture - q)
         if self.posture_map is not None:
-            pull = p.posture_map_gain * (self._posture_target(time) - q)
-            speed = math.sqrt(float(pull @ pull))
-            if speed > p.posture_map_speed:
-                pull *= p.posture_map_speed / speed
-            step = step + dt * pull
+            step = step + dt * capped(p.posture_map_gain * (self._posture_target(time) - q), p.posture_map_speed)
         if p.clearance_gain > 0 and len(pairs):
             value, grad = soft_min_gradient(pairs, p.clearance_sharpness)
             self.last_clearance = value
-            ascent = p.clearance_gain * grad
-            speed = math.sqrt(float(ascent @ ascent))
-            if speed > p.clearance_speed:
-                ascent *= p.clearance_speed / speed
-            step = step + dt * ascent
+            step = step + dt * capped(p.clearance_gain * grad, p.clearance_speed)
         return np.asarray(step)
 
     def __call__(self, state: State, reference: Reference) -> np.ndarray:
