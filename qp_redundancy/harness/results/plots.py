@@ -21,6 +21,7 @@ import numpy as np
 from ..metrics import ERROR_THRESHOLD_M
 from .curves import Curve, RunCurves
 from .files import atomic_path
+from .folders import held_signals
 
 MIN_FRACTION_SPAN = 0.02  # joints.png: the smallest y-span, as a fraction of a joint's range
 # Widths decrease and every curve after the first has gaps: a later curve lies thinner, and
@@ -322,6 +323,9 @@ def save_figure(fig: Any, path: Path) -> Path:
         fig.savefig(temporary, dpi=110)
     plt.close(fig)
     # A figure's artists form reference cycles: collect them now, so that the next figure
-    # reuses their memory instead of stacking on it (about 10 MB per run figure).
-    gc.collect()
+    # reuses their memory instead of stacking on it (about 10 MB per run figure). Ctrl-C and
+    # SIGTERM wait until the collection is done: raised inside one of matplotlib's weakref
+    # callbacks, the interrupt would be printed as an ignored exception and lost.
+    with held_signals():
+        gc.collect()
     return path
