@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import multiprocessing
 import os
 import signal
 import subprocess
@@ -271,3 +272,25 @@ def test_ctrl_c_with_an_idle_worker_prints_no_traceback(tmp_path) -> None:
     assert done.returncode == 130, done.stderr
     assert "Traceback" not in done.stderr, done.stderr
     assert len(list(points.glob("*.json"))) == 1
+
+
+def _deaf_to_sigterm(seconds: float) -> float:
+    """A job that ignores SIGTERM, as a worker does whose SIGTERM the pool's own result
+    handling swallowed, then runs on."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    time.sleep(seconds)
+    return seconds
+
+
+def test_stopping_the_local_pool_ends_a_worker_that_survives_sigterm() -> None:
+    """An interrupted pool's stop ends every worker, also one that outlives SIGTERM, so that
+    the interpreter's exit (which joins the pool's workers) cannot hang on it."""
+    from qp_redundancy.harness.engine.jobs import Job
+    from qp_redundancy.harness.engine.local import local_stream
+
+    _, stop = local_stream(_deaf_to_sigterm, {"a": Job("a", 60.0)}, workers=1)
+    time.sleep(1.0)  # the job is running
+    started = time.time()
+    stop()
+    assert time.time() - started < 30
+    assert not multiprocessing.active_children()

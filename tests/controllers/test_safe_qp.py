@@ -277,3 +277,50 @@ def _fk(scene: Scene, q: np.ndarray) -> np.ndarray:
     data.qpos[:] = q
     mujoco.mj_kinematics(scene.model, data)
     return data.site_xpos[scene.ee_site_id].copy()
+
+
+def test_posture_map_rate_is_the_capped_pull_plus_the_map_posture_own_rate() -> None:
+    """dq_sec's map term is dt clip(k_m (q_m(t) - q) + (q_m(t + dt) - q_m(t)) / dt, v_m), with
+    q_m read from the map at the reference's own parameter, and without feedforward the pull
+    alone; checked against the map and the trajectory directly."""
+    from qp_redundancy.control.controllers.safe_qp_params import SafeQpParams
+
+    scene = Scene.load(SCENE)
+    trajectory = report_trajectory(1)
+    q = scene.q0.copy()
+    q[2] += 0.05  # off the map's posture, so that the pull is not zero
+    for feedforward in (True, False):
+        params = SafeQpParams(clearance_gain=0.0, posture_map_feedforward=feedforward, posture_map_speed=1e3)
+        controller = SafeQpController(DT, params)
+        controller.attach_trajectory(trajectory)
+        controller.reset(scene, scene.q0)
+        posture_map = controller.posture_map
+        assert posture_map is not None
+        time = 0.37  # mid-leg: the map's posture moves
+        q_m = [posture_map(posture_map.parameter(trajectory(t).position)) for t in (time, time + DT)]
+        rate = params.posture_map_gain * (q_m[0] - q) + feedforward * (q_m[1] - q_m[0]) / DT
+        controller.kinematics.update(q)
+        step = controller.secondary_step(measure_pairs(controller.kinematics, 0.0), q, time)
+        np.testing.assert_allclose(step, DT * rate, atol=1e-12)
+        assert np.linalg.norm(q_m[1] - q_m[0]) > 1e-4  # the feedforward term is not vanishing
+        # Under a cap below |rate| the step keeps the rate's direction at the cap's speed.
+        controller.params.posture_map_speed = 0.5
+        assert np.linalg.norm(rate) > 0.5
+        step = controller.secondary_step(measure_pairs(controller.kinematics, 0.0), q, time)
+        np.testing.assert_allclose(step, DT * 0.5 * rate / np.linalg.norm(rate), atol=1e-12)
+
+
+def test_posture_map_feedforward_removes_the_lag_behind_the_map() -> None:
+    """With the map posture's rate fed forward the arm stays closer to q_m(t) along the run
+    than with the pull alone (a first-order lag of 1/k_m behind a moving target)."""
+    trajectory = report_trajectory(2)
+    lag = {}
+    for feedforward in (True, False):
+        controller = SafeQpController(DT, clearance_gain=0.0, posture_map_feedforward=feedforward)
+        log = run_controller(controller, trajectory=trajectory)
+        assert controller.posture_map is not None
+        assert_limits_hold_every_tick(log)
+        targets = np.array([controller._posture_target(t) for t in log.time])
+        settled = log.time > trajectory.leg_time
+        lag[feedforward] = float(np.median(np.linalg.norm(log.q[settled] - targets[settled], axis=1)))
+    assert lag[True] < 0.5 * lag[False], lag

@@ -62,11 +62,14 @@ class SafeQpController(Controller[SafeQpParams]):
     * G dq <= h: :class:`~qp_redundancy.control.limits.VelocityDamperLimit`, the damper
       -grad d . dq <= max(0, k_d dt (d - d_s) + drift dt) on every pair with d < d_i; h >= 0,
       so zero velocity meets every row in every state, inside the margin included.
-    * dq_sec = dt clip(k_c grad f, v_c) + dt k_p (q* - q) + dt clip(k_m (q_map - q), v_m):
+    * dq_sec = dt clip(k_c grad f, v_c) + dt k_p (q* - q) + dt clip(k_m (q_m(t) - q) + q_m',
+      v_m), with q_m(t) = q_map(s(t + T)) and q_m' = (q_m(t + dt) - q_m(t)) / dt (rad/s):
       ascent of the soft minimum f of all arm-obstacle distances (acts at every distance,
-      strongest on the closest pairs), a posture pull and the pull towards the
-      clearance-maximising posture q_map ahead on the path; lambda small makes them act (to
-      O(lambda)) only in the null space of tracking, while every hard row holds.
+      strongest on the closest pairs), a posture pull, and the tracking of the
+      clearance-maximising posture q_map along the path (the feedforward q_m' is the rate at
+      which the map's posture moves with the reference, so the arm follows it without the
+      lag 1/k_m of a pull alone); lambda small makes them act (to O(lambda)) only in the null
+      space of tracking, while every hard row holds.
     * When the hard rows forbid tracking, the minimiser is the least-squares tracking step
       within them (the lambda term only regularises).
     * Second-order step (``second_order``): with r = p* - p(q + dq) evaluated by forward
@@ -171,7 +174,7 @@ class SafeQpController(Controller[SafeQpParams]):
         return HardRows(lb, ub, G, h)
 
     def _posture_target(self, time: float) -> np.ndarray:
-        """q_map(s(t + lookahead)) (rad), memoised per tick (the reference is a known plan)."""
+        """q_m(t) = q_map(s(t + lookahead)) (rad), memoised per tick (the reference is a known plan)."""
         assert self.posture_map is not None
         key = int(round(time / self.dt))
         value = self._posture_table.get(key)
@@ -185,7 +188,11 @@ class SafeQpController(Controller[SafeQpParams]):
         p, dt = self.params, self.dt
         step = dt * p.posture_gain * (self.posture - q)
         if self.posture_map is not None:
-            step = step + dt * capped(p.posture_map_gain * (self._posture_target(time) - q), p.posture_map_speed)
+            target = self._posture_target(time)
+            rate = p.posture_map_gain * (target - q)
+            if p.posture_map_feedforward:
+                rate = rate + (self._posture_target(time + dt) - target) / dt
+            step = step + dt * capped(rate, p.posture_map_speed)
         if p.clearance_gain > 0 and len(pairs):
             value, grad = soft_min_gradient(pairs, p.clearance_sharpness)
             self.last_clearance = value

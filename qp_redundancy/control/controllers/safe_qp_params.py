@@ -40,14 +40,18 @@ class SafeQpParams:
         posture_map: anticipation by the clearance-maximising posture: at reset, tabulate
             q*(s) = argmax min d over the configurations with the end effector at
             pa + s (pb - pa) (needs the trajectory handed over before the run), and pull q
-            towards q*(s(t + lookahead)) in the null space of tracking.
+            towards q_m = q*(s(t + lookahead)), with its rate along the reference fed forward,
+            in the null space of tracking.
         posture_map_gain: k_m (1/s) of that pull.
-        posture_map_speed: cap (rad/s) on |k_m (q* - q)|, so that the pull never takes the
-            joint-speed budget tracking needs.
+        posture_map_feedforward: add the map posture's own rate q_m' (rad/s) along the
+            reference to the pull, so that the arm follows the map without lag.
+        posture_map_speed: cap v_m (rad/s) on |k_m (q_m - q) + q_m'|, so that a jump of the
+            table never becomes a jump of the command.
         posture_map_points: points of the table along PA-PB.
         posture_map_smoothness: weight (m/rad^2) anchoring each table entry to its
             neighbour's configuration (the clearance maximum is often a plateau).
-        posture_map_lookahead: how far ahead (s) along the reference the target is read.
+        posture_map_lookahead: T, how far ahead (s) along the reference the target is read
+            (a lead for a pull without feedforward; 0 with it).
         preview: read the next tick's reference from the trajectory when the loop hands it
             over (else a Taylor extrapolation with the jerk estimated from past accelerations).
     """
@@ -68,9 +72,10 @@ class SafeQpParams:
     position_limit_gain: Annotated[float, Gt(0.0), Le(1.0)] = 0.95
     posture_map: bool = True
     posture_map_gain: Annotated[float, Ge(0.0)] = 10.0
-    posture_map_speed: Annotated[float, Gt(0.0)] = 3.0
+    posture_map_feedforward: bool = True
+    posture_map_speed: Annotated[float, Gt(0.0)] = 6.0
     posture_map_points: Annotated[int, Ge(3)] = 15
-    posture_map_lookahead: Annotated[float, Ge(0.0)] = 0.1
+    posture_map_lookahead: Annotated[float, Ge(0.0)] = 0.0
     posture_map_smoothness: Annotated[float, Ge(0.0)] = 0.01
     preview: bool = True
 

@@ -85,6 +85,13 @@ def local_stream(worker: Worker, jobs: dict[str, Job], workers: int) -> tuple[St
             if process.is_alive():
                 process.terminate()
         for process in processes:
-            process.join(timeout=5)
+            process.join(timeout=2)
+        # A SIGTERM that lands while the pool's worker loop reports a result is swallowed by
+        # its catch-all handler, and the worker then waits for a job forever, keeping the
+        # interpreter's exit (which joins the pool) from finishing: end it for certain.
+        for process in processes:
+            if process.is_alive():
+                process.kill()
+                process.join(timeout=5)
 
     return stream(), stop
