@@ -274,23 +274,31 @@ def test_ctrl_c_with_an_idle_worker_prints_no_traceback(tmp_path) -> None:
     assert len(list(points.glob("*.json"))) == 1
 
 
-def _deaf_to_sigterm(seconds: float) -> float:
+def _deaf_to_sigterm(started: str) -> str:
     """A job that ignores SIGTERM, as a worker does whose SIGTERM the pool's own result
-    handling swallowed, then runs on."""
+    handling swallowed, says so in the file ``started``, then runs on."""
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    time.sleep(seconds)
-    return seconds
+    Path(started).write_text(str(os.getpid()))
+    time.sleep(60.0)
+    return started
 
 
-def test_stopping_the_local_pool_ends_a_worker_that_survives_sigterm() -> None:
+def test_stopping_the_local_pool_ends_a_worker_that_survives_sigterm(tmp_path) -> None:
     """An interrupted pool's stop ends every worker, also one that outlives SIGTERM, so that
     the interpreter's exit (which joins the pool's workers) cannot hang on it."""
     from qp_redundancy.harness.engine.jobs import Job
     from qp_redundancy.harness.engine.local import local_stream
 
-    _, stop = local_stream(_deaf_to_sigterm, {"a": Job("a", 60.0)}, workers=1)
-    time.sleep(1.0)  # the job is running
-    started = time.time()
+    started = tmp_path / "started"
+    before = {p.pid for p in multiprocessing.active_children()}
+    _, stop = local_stream(_deaf_to_sigterm, {"a": Job("a", str(started))}, workers=1)
+    deadline = time.time() + 60
+    while not started.exists() and time.time() < deadline:
+        time.sleep(0.05)
+    worker = int(started.read_text())  # the job runs, deaf to SIGTERM
+    t0 = time.time()
     stop()
-    assert time.time() - started < 30
-    assert not multiprocessing.active_children()
+    assert time.time() - t0 < 30
+    assert not [p for p in multiprocessing.active_children() if p.pid not in before]
+    with pytest.raises(ProcessLookupError):
+        os.kill(worker, 0)  # gone, not only reaped from the list

@@ -202,12 +202,12 @@ def test_preview_off_and_a_reach_below_the_cap_are_refused() -> None:
         assert error.value.key == key
 
 
-@pytest.mark.parametrize(("posture_map", "gain_m"), [(True, 1e-4), (False, 1e-3)])
-def test_on_the_report_scene_the_plan_adds_clearance_to_the_safe_qp(posture_map: bool, gain_m: float) -> None:
+@pytest.mark.parametrize(("posture_map", "margin_m"), [(True, 1e-4), (False, 1e-3)])
+def test_on_the_report_scene_the_plan_adds_clearance_to_the_safe_qp(posture_map: bool, margin_m: float) -> None:
     """The plan adds clearance to safe_qp's, a little on top of the posture map (which
     already keeps the arm near the clearance-maximising posture) and more without it."""
     runs = [
         compute_metrics(run_controller(cls(DT, posture_map=posture_map), trajectory=report_trajectory(3)))
         for cls in (SafeQpController, PreviewQpController)
     ]
-    assert runs[1]["min_clearance_m"] > runs[0]["min_clearance_m"] + gain_m
+    assert runs[1]["min_clearance_m"] > runs[0]["min_clearance_m"] + margin_m

@@ -296,8 +296,11 @@ def test_posture_map_rate_is_the_capped_pull_plus_the_map_posture_own_rate() -> 
         controller.reset(scene, scene.q0)
         posture_map = controller.posture_map
         assert posture_map is not None
-        time = 0.37  # mid-leg: the map's posture moves
-        q_m = [posture_map(posture_map.parameter(trajectory(t).position)) for t in (time, time + DT)]
+        time = 0.93  # the leg's final blend: the map's posture moves, and not at a constant rate
+        q_m = [posture_map(posture_map.parameter(trajectory(t).position)) for t in (time - DT, time, time + DT)]
+        # A backward difference would differ here, so the forward one is what is checked.
+        assert np.linalg.norm((q_m[2] - q_m[1]) - (q_m[1] - q_m[0])) > 1e-5
+        q_m = q_m[1:]
         rate = params.posture_map_gain * (q_m[0] - q) + feedforward * (q_m[1] - q_m[0]) / DT
         controller.kinematics.update(q)
         step = controller.secondary_step(measure_pairs(controller.kinematics, 0.0), q, time)

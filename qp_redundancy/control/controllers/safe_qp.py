@@ -63,7 +63,10 @@ class SafeQpController(Controller[SafeQpParams]):
       -grad d . dq <= max(0, k_d dt (d - d_s) + drift dt) on every pair with d < d_i; h >= 0,
       so zero velocity meets every row in every state, inside the margin included.
     * dq_sec = dt clip(k_c grad f, v_c) + dt k_p (q* - q) + dt clip(k_m (q_m(t) - q) + q_m',
-      v_m), with q_m(t) = q_map(s(t + T)) and q_m' = (q_m(t + dt) - q_m(t)) / dt (rad/s):
+      v_m), with q_m(t) = q_map(s(t + T)), s(t) the parameter on PA-PB of p_d(t), T =
+      ``posture_map_lookahead``, and q_m' = (q_m(t + dt) - q_m(t)) / dt (rad/s; 0 unless
+      ``posture_map_feedforward``); clip(x, v) scales x to the Euclidean norm v where it
+      exceeds it:
       ascent of the soft minimum f of all arm-obstacle distances (acts at every distance,
       strongest on the closest pairs), a posture pull, and the tracking of the
       clearance-maximising posture q_map along the path (the feedforward q_m' is the rate at
@@ -177,6 +180,9 @@ class SafeQpController(Controller[SafeQpParams]):
         """q_m(t) = q_map(s(t + lookahead)) (rad), memoised per tick (the reference is a known plan)."""
         assert self.posture_map is not None
         key = int(round(time / self.dt))
+        if abs(key * self.dt - time) > 1e-9:  # off the tick grid: not memoised
+            ahead = self._reference_at(time + self.params.posture_map_lookahead)
+            return self.posture_map(self.posture_map.parameter(ahead))
         value = self._posture_table.get(key)
         if value is None:
             ahead = self._reference_at(time + self.params.posture_map_lookahead)

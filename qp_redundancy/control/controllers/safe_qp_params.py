@@ -38,20 +38,22 @@ class SafeQpParams:
         velocity_limit: joint-speed bound (rad/s).
         position_limit_gain: fraction of the distance to a joint limit allowed per tick.
         posture_map: anticipation by the clearance-maximising posture: at reset, tabulate
-            q*(s) = argmax min d over the configurations with the end effector at
+            q_map(s) = argmax min d over the configurations with the end effector at
             pa + s (pb - pa) (needs the trajectory handed over before the run), and pull q
-            towards q_m = q*(s(t + lookahead)), with its rate along the reference fed forward,
-            in the null space of tracking.
+            towards q_m = q_map(s(t + lookahead)), with its rate along the reference fed
+            forward, in the null space of tracking.
         posture_map_gain: k_m (1/s) of that pull.
         posture_map_feedforward: add the map posture's own rate q_m' (rad/s) along the
             reference to the pull, so that the arm follows the map without lag.
-        posture_map_speed: cap v_m (rad/s) on |k_m (q_m - q) + q_m'|, so that a jump of the
-            table never becomes a jump of the command.
+        posture_map_speed: cap v_m (rad/s) on the Euclidean norm |k_m (q_m - q) + q_m'| over
+            all joints, so that a jump of the table never becomes a jump of the command (the
+            joint-speed box, not this cap, bounds each joint).
         posture_map_points: points of the table along PA-PB.
         posture_map_smoothness: weight (m/rad^2) anchoring each table entry to its
             neighbour's configuration (the clearance maximum is often a plateau).
         posture_map_lookahead: T, how far ahead (s) along the reference the target is read
-            (a lead for a pull without feedforward; 0 with it).
+            (0 by default; the defaults before the feedforward were no feedforward, a lead of
+            0.1 s and a cap of 3 rad/s).
         preview: read the next tick's reference from the trajectory when the loop hands it
             over (else a Taylor extrapolation with the jerk estimated from past accelerations).
     """

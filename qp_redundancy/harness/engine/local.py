@@ -5,6 +5,7 @@ from __future__ import annotations
 import ctypes
 import signal
 import sys
+import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import TYPE_CHECKING, Any
@@ -14,6 +15,8 @@ if TYPE_CHECKING:
 
 
 PR_SET_PDEATHSIG = 1
+# How long stopped workers get to end on SIGTERM before they are killed.
+_TERMINATE_GRACE_S = 2.0
 
 
 _busy = False  # whether this worker process is running a job (set by _run)
@@ -84,14 +87,16 @@ def local_stream(worker: Worker, jobs: dict[str, Job], workers: int) -> tuple[St
         for process in processes:
             if process.is_alive():
                 process.terminate()
+        deadline = time.monotonic() + _TERMINATE_GRACE_S
         for process in processes:
-            process.join(timeout=2)
+            process.join(timeout=max(0.0, deadline - time.monotonic()))
         # A SIGTERM that lands while the pool's worker loop reports a result is swallowed by
         # its catch-all handler, and the worker then waits for a job forever, keeping the
         # interpreter's exit (which joins the pool) from finishing: end it for certain.
         for process in processes:
             if process.is_alive():
                 process.kill()
-                process.join(timeout=5)
+        for process in processes:
+            process.join(timeout=5)
 
     return stream(), stop
