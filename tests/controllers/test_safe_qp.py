@@ -297,7 +297,8 @@ def test_posture_map_rate_is_the_capped_pull_plus_the_map_posture_own_rate() -> 
         posture_map = controller.posture_map
         assert posture_map is not None
         time = 0.93  # the leg's final blend: the map's posture moves, and not at a constant rate
-        q_m = [posture_map(posture_map.parameter(trajectory(t).position)) for t in (time - DT, time, time + DT)]
+        lead = params.posture_map_lookahead  # q_m(t) = q_map(s(t + T))
+        q_m = [posture_map(posture_map.parameter(trajectory(t + lead).position)) for t in (time - DT, time, time + DT)]
         # A backward difference would differ here, so the forward one is what is checked.
         assert np.linalg.norm((q_m[2] - q_m[1]) - (q_m[1] - q_m[0])) > 1e-5
         q_m = q_m[1:]
@@ -319,7 +320,9 @@ def test_posture_map_feedforward_removes_the_lag_behind_the_map() -> None:
     trajectory = report_trajectory(2)
     lag = {}
     for feedforward in (True, False):
-        controller = SafeQpController(DT, clearance_gain=0.0, posture_map_feedforward=feedforward)
+        controller = SafeQpController(
+            DT, clearance_gain=0.0, posture_map_feedforward=feedforward, posture_map_lookahead=0.0
+        )
         log = run_controller(controller, trajectory=trajectory)
         assert controller.posture_map is not None
         assert_limits_hold_every_tick(log)

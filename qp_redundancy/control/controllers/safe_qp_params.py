@@ -44,16 +44,17 @@ class SafeQpParams:
             forward, in the null space of tracking.
         posture_map_gain: k_m (1/s) of that pull.
         posture_map_feedforward: add the map posture's own rate q_m' (rad/s) along the
-            reference to the pull, so that the arm follows the map without lag.
+            reference to the pull, so that the arm follows the map without lag (use with
+            ``posture_map_lookahead`` 0; off by default: it raised the clearance on the xArm's
+            random scenes but cost clearance and success on the Panda's, see the README).
         posture_map_speed: cap v_m (rad/s) on the Euclidean norm |k_m (q_m - q) + q_m'| over
             all joints, so that a jump of the table never becomes a jump of the command (the
             joint-speed box, not this cap, bounds each joint).
         posture_map_points: points of the table along PA-PB.
         posture_map_smoothness: weight (m/rad^2) anchoring each table entry to its
             neighbour's configuration (the clearance maximum is often a plateau).
-        posture_map_lookahead: T, how far ahead (s) along the reference the target is read
-            (0 by default; the defaults before the feedforward were no feedforward, a lead of
-            0.1 s and a cap of 3 rad/s).
+        posture_map_lookahead: T, how far ahead (s) along the reference the target is read:
+            a lead that makes up for the pull's lag 1/k_m (0 with the feedforward).
         preview: read the next tick's reference from the trajectory when the loop hands it
             over (else a Taylor extrapolation with the jerk estimated from past accelerations).
     """
@@ -74,10 +75,10 @@ class SafeQpParams:
     position_limit_gain: Annotated[float, Gt(0.0), Le(1.0)] = 0.95
     posture_map: bool = True
     posture_map_gain: Annotated[float, Ge(0.0)] = 10.0
-    posture_map_feedforward: bool = True
+    posture_map_feedforward: bool = False
     posture_map_speed: Annotated[float, Gt(0.0)] = 6.0
     posture_map_points: Annotated[int, Ge(3)] = 15
-    posture_map_lookahead: Annotated[float, Ge(0.0)] = 0.0
+    posture_map_lookahead: Annotated[float, Ge(0.0)] = 0.1
     posture_map_smoothness: Annotated[float, Ge(0.0)] = 0.01
     preview: bool = True
 
