@@ -24,6 +24,8 @@ from .hard_rows import HardRows, RowSolver, inverse_3x3
 from .safe_qp_params import SafeQpParams, check_rates
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from ..paths import Trajectory
     from ..scene import Scene
     from ..state import Reference, State
@@ -119,16 +121,24 @@ class SafeQpController(Controller[SafeQpParams]):
             for key in range(int(round(self.trajectory.duration / self.dt)) + 2):
                 self._reference_table[key] = np.asarray(self.trajectory(key * self.dt).position, dtype=float)
 
-    def _reference_at(self, time: float) -> np.ndarray:
-        """p_d(time) (m) from the attached trajectory, memoised per tick index."""
-        assert self.trajectory is not None
+    def _per_tick(
+        self, table: dict[int, np.ndarray], time: float, compute: Callable[[float], np.ndarray]
+    ) -> np.ndarray:
+        """``compute(time)``, memoised in ``table`` by tick index; times off the tick grid are
+        computed, not memoised."""
         key = int(round(time / self.dt))
         if abs(key * self.dt - time) > 1e-9:
-            return np.asarray(self.trajectory(time).position, dtype=float)
-        value = self._reference_table.get(key)
+            return compute(time)
+        value = table.get(key)
         if value is None:
-            value = self._reference_table[key] = np.asarray(self.trajectory(time).position, dtype=float)
+            value = table[key] = compute(time)
         return value
+
+    def _reference_at(self, time: float) -> np.ndarray:
+        """p_d(time) (m) from the attached trajectory, memoised per tick index."""
+        trajectory = self.trajectory
+        assert trajectory is not None
+        return self._per_tick(self._reference_table, time, lambda t: np.asarray(trajectory(t).position, dtype=float))
 
     def reset(self, scene: Scene, q0: np.ndarray) -> None:
         p = self.params
@@ -178,16 +188,11 @@ class SafeQpController(Controller[SafeQpParams]):
 
     def _posture_target(self, time: float) -> np.ndarray:
         """q_m(t) = q_map(s(t + lookahead)) (rad), memoised per tick (the reference is a known plan)."""
-        assert self.posture_map is not None
-        key = int(round(time / self.dt))
-        if abs(key * self.dt - time) > 1e-9:  # off the tick grid: not memoised
-            ahead = self._reference_at(time + self.params.posture_map_lookahead)
-            return self.posture_map(self.posture_map.parameter(ahead))
-        value = self._posture_table.get(key)
-        if value is None:
-            ahead = self._reference_at(time + self.params.posture_map_lookahead)
-            value = self._posture_table[key] = self.posture_map(self.posture_map.parameter(ahead))
-        return value
+        posture_map, lead = self.posture_map, self.params.posture_map_lookahead
+        assert posture_map is not None
+        return self._per_tick(
+            self._posture_table, time, lambda t: posture_map(posture_map.parameter(self._reference_at(t + lead)))
+        )
 
     def secondary_step(self, pairs: PairSet, q: np.ndarray, time: float = 0.0) -> np.ndarray:
         """dq_sec (rad): clearance ascent (capped) plus the posture pulls, for this tick."""
