@@ -96,3 +96,22 @@ def test_bench_command_prints_and_writes_every_figure(tmp_path, capsys) -> None:
     rows = figures["controllers"]
     assert ratios["safe_vs_pseudoinverse"] == rows["safe_qp"]["median_us"] / rows["pinv_midpoint"]["median_us"]
     assert ratios["preview_mean_vs_pseudoinverse"] == rows["preview_qp"]["mean_us"] / rows["pinv_midpoint"]["mean_us"]
+
+
+def test_bench_runs_on_a_robot_block_with_obstacles_declared_in_the_yaml(tmp_path, capsys) -> None:
+    """The scaling study adds its cylinders to the experiment's own scene (robot block and
+    YAML obstacles), here three obstacles: counts start at the experiment's own."""
+    text = (ROOT / "experiments" / "panda_compare.yaml").read_text()
+    text = text.replace("scenes/panda_scene.xml", str(ROOT / "scenes" / "panda_scene.xml"))
+    text = text.replace(
+        "obstacles:\n", "obstacles:\n  ball: {shape: sphere, pos: [0.55, 0.0, 0.75], radius: 0.04}\n", 1
+    )
+    config = tmp_path / "panda3.yaml"
+    config.write_text(text)
+    out = tmp_path / "bench.json"
+    assert main(["bench", str(config), "--ticks", "20", "--json", str(out), "--skip-memory"]) == 0
+    figures = json.loads(out.read_text())
+    assert set(figures["scaling_us"]) == {"3", "8", "32", "128"}
+    assert set(figures["all_near_us"]) == {"3", "32", "128"}
+    assert figures["ratios"]["scaling_128_vs_2"] == figures["scaling_us"]["128"] / figures["scaling_us"]["3"]
+    assert figures["exactness_reference_failures"] == 0

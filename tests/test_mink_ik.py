@@ -72,6 +72,22 @@ def test_obstacle_on_the_path_loses_tracking_but_not_clearance() -> None:
     assert metrics["min_clearance_m"] >= CLEARANCE_BOUND_M
 
 
+def test_the_robots_own_speed_limits_bound_every_joint_on_every_tick() -> None:
+    # Per-joint limits below pi rad/s (as a robot block's velocity_limits gives them), and a
+    # leg fast enough that the arm needs more: every joint is held to its own limit.
+    import dataclasses
+
+    limits = np.array([0.6, 0.6, 0.5, 0.5, 0.4, 0.4, 0.4])
+    scene = dataclasses.replace(Scene.load(SCENE), velocity_limits=limits)
+    from qp_redundancy.control.trajectory import LineTrajectory
+    from tests.helpers import PA, PB
+
+    log = simulate(scene, MinkIkController(DT), LineTrajectory.for_periods(PA, PB, 1, leg_time=0.4), DT)
+    speeds = np.abs(log.qdot)
+    assert speeds.max(axis=0)[2] > 0.45  # the limits bind
+    assert np.all(speeds <= limits + 1e-9), speeds.max(axis=0)
+
+
 def test_an_infeasible_problem_is_a_solver_failure_every_tick_and_zero_velocity() -> None:
     # joint4 starts 0.2 rad above its range: mink's ConfigurationLimit asks for more than one
     # tick of the speed limit back, so every QP is infeasible.

@@ -223,6 +223,19 @@ def test_a_start_outside_the_ranges_or_in_collision_is_a_one_line_error(tmp_path
     assert not (tmp_path / "o1").exists() and not (tmp_path / "o2").exists()
 
 
+def test_joints_listed_out_of_the_model_order_are_a_one_line_error(tmp_path, capsys) -> None:
+    # velocity_limits and start.q follow q, which is in the model's order: a reversed list
+    # would silently give joint 1 the limit of joint 7.
+    write_unusual_robot(tmp_path)
+    config = tmp_path / "reversed.yaml"
+    listed = "joints: [axis_1, axis_2, axis_3, axis_4, axis_5, axis_6, axis_7]"
+    config.write_text(UNUSUAL_YAML.replace(listed, "joints: [axis_7, axis_6, axis_5, axis_4, axis_3, axis_2, axis_1]"))
+    assert main(["run", str(config), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "robot.joints" in err and "model's joint order (axis_1, axis_2" in err
+    assert not (tmp_path / "o").exists()
+
+
 TINY_URDF = """<robot name="tiny">
   <link name="base"><collision><geometry><cylinder radius="0.05" length="0.1"/></geometry></collision></link>
   {links}

@@ -33,6 +33,13 @@ _IK_DAMPING_M2 = 1e-6
 _IK_TOLERANCE_M = 1e-9
 
 
+def _soft_min_weights(pairs: PairSet, sharpness_1_m: float) -> tuple[float, np.ndarray, float]:
+    """(min_i d_i, exp(-beta (d - min d)), their sum): the soft minimum's weights, unnormalised."""
+    d_min = float(pairs.distances.min())
+    weights = np.exp(-sharpness_1_m * (pairs.distances - d_min))
+    return d_min, weights, float(weights.sum())
+
+
 def soft_min_gradient(pairs: PairSet, sharpness_1_m: float) -> tuple[float, np.ndarray]:
     """The soft minimum of the pair distances and its gradient.
 
@@ -51,10 +58,27 @@ def soft_min_gradient(pairs: PairSet, sharpness_1_m: float) -> tuple[float, np.n
     """
     if len(pairs) == 0:
         return float("inf"), np.zeros(pairs.gradients.shape[1])
-    d_min = float(pairs.distances.min())
-    weights = np.exp(-sharpness_1_m * (pairs.distances - d_min))
-    total = float(weights.sum())
+    d_min, weights, total = _soft_min_weights(pairs, sharpness_1_m)
     return d_min - float(np.log(total)) / sharpness_1_m, (weights / total) @ pairs.gradients
+
+
+def soft_min_curvature(pairs: PairSet, sharpness_1_m: float, direction: np.ndarray) -> float:
+    """-d^2 f / d s^2 (m/rad^2) along the unit joint direction u at s = 0, for the distances
+    to first order (d_i(q + s u) = d_i + s grad d_i . u):
+
+        -f'' = beta (sum_i w_i a_i^2 - (sum_i w_i a_i)^2),   a_i = grad d_i . u,
+
+    beta times the weighted variance of the pairs' rates. It is largest where pairs whose
+    gradients oppose have nearly the same distance (the arm between two obstacles): there an
+    ascent step s longer than about 2 / (-f'') overshoots the kink of the minimum and comes
+    back the next tick. 0 without pairs.
+    """
+    if len(pairs) == 0:
+        return 0.0
+    _, weights, total = _soft_min_weights(pairs, sharpness_1_m)
+    rates = pairs.gradients @ direction
+    mean = float(weights @ rates) / total
+    return sharpness_1_m * max(0.0, float(weights @ (rates * rates)) / total - mean * mean)
 
 
 def _all_pairs(kinematics: Kinematics, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

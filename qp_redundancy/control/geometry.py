@@ -110,7 +110,7 @@ class ArmObstacleGeometry:
         self.bodies = model.geom_bodyid[self.arm].astype(int)
         self.chain = ChainJacobian(model)
         self._fromto = np.empty(6)
-        self._dense_jacobians: np.ndarray | None = None
+        self._jacobian = np.zeros((3, model.nv))
 
     def capsule_cylinder_side(
         self, data: mujoco.MjData, i: np.ndarray, j: np.ndarray
@@ -201,23 +201,18 @@ class ArmObstacleGeometry:
             d[near_i, near_j], normals[near_i, near_j] = pairs.distances, pairs.directions
             gradients[near_i, near_j] = pairs.gradients
             return d, normals, gradients
-        if self._dense_jacobians is None:
-            self._dense_jacobians = np.zeros(shape + (3, self.model.nv))
-        # Written in place, pair by pair; a stale Jacobian of a pair not measured this tick
-        # meets a zero direction, so its gradient is zero.
-        self._each(data, list(zip(i.tolist(), j.tolist())), i, j, cutoff_m, d, None, normals, self._dense_jacobians)
-        return d, normals, np.einsum("ijk,ijkv->ijv", normals, self._dense_jacobians)
+        gradients = np.zeros(shape + (self.model.nv,))
+        self._each(data, list(zip(i.tolist(), j.tolist())), i, j, cutoff_m, d, None, normals, gradients)
+        return d, normals, gradients
 
     def _measure_each(self, data: mujoco.MjData, i: np.ndarray, j: np.ndarray, cutoff_m: float) -> PairGeometry:
         """One ``mj_geomDistance`` and one ``mj_jac`` per pair (see :meth:`measure`)."""
         count = len(i)
         d, points, normals = np.full(count, np.inf), np.zeros((count, 3)), np.zeros((count, 3))
-        jacobians = np.zeros((count, 3, self.model.nv))
-        self._each(data, range(count), i, j, cutoff_m, d, points, normals, jacobians)
+        gradients = np.zeros((count, self.model.nv))
+        self._each(data, range(count), i, j, cutoff_m, d, points, normals, gradients)
         near = np.flatnonzero(d < cutoff_m)
-        normals = normals[near]
-        gradients = np.einsum("ik,ikv->iv", normals, jacobians[near])
-        return PairGeometry(near, d[near], points[near], normals, gradients)
+        return PairGeometry(near, d[near], points[near], normals[near], gradients[near])
 
     def _each(
         self,
@@ -229,15 +224,20 @@ class ArmObstacleGeometry:
         d: np.ndarray,
         points: np.ndarray | None,
         normals: np.ndarray,
-        jacobians: np.ndarray,
+        gradients: np.ndarray,
     ) -> None:
         """Pair k measured by MuJoCo into entry ``slots[k]`` of the output arrays (left as
-        they are for a pair beyond ``cutoff_m``)."""
-        model, fromto = self.model, self._fromto
+        they are for a pair beyond ``cutoff_m``, and the gradient where the points touch).
+
+        :func:`geom_distance` and ``mj_jac`` inlined: per pair, the Python around the two
+        MuJoCo calls costs as much as they do."""
+        model, fromto, jacobian = self.model, self._fromto, self._jacobian
+        distance, point_jacobian, dot = mujoco.mj_geomDistance, mujoco.mj_jac, np.dot
+        far = cutoff_m - _FAR_TOLERANCE_M
         pairs = zip(slots, self.arm[i].tolist(), self.obstacles[j].tolist(), self.bodies[i].tolist())
         for slot, arm, obstacle, body in pairs:
-            dist = geom_distance(model, data, arm, obstacle, cutoff_m, fromto)
-            if dist == np.inf:
+            dist = distance(model, data, arm, obstacle, cutoff_m, fromto)
+            if dist >= far:
                 continue
             d[slot] = dist
             x1, y1, z1, x2, y2, z2 = fromto.tolist()
@@ -246,8 +246,10 @@ class ArmObstacleGeometry:
             norm = ((x1 - x2) ** 2 + (y1 - y2) ** 2 + (z1 - z2) ** 2) ** 0.5
             if norm > _TOUCHING_M:
                 scale = (1.0 if dist >= 0 else -1.0) / norm
-                normals[slot] = (x1 - x2) * scale, (y1 - y2) * scale, (z1 - z2) * scale
-            mujoco.mj_jac(model, data, jacobians[slot], None, fromto[:3], body)
+                direction = normals[slot]
+                direction[0], direction[1], direction[2] = (x1 - x2) * scale, (y1 - y2) * scale, (z1 - z2) * scale
+                point_jacobian(model, data, jacobian, None, fromto[:3], body)
+                dot(direction, jacobian, out=gradients[slot])
 
 
 class ChainJacobian:

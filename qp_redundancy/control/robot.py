@@ -177,7 +177,7 @@ def add_end_effector_site(spec: mujoco.MjSpec, end_effector: EndEffectorSpec) ->
 
 def robot_joints(model: mujoco.MjModel, names: Sequence[str] | None) -> list[int]:
     """Ids of the robot's joints: ``names`` (which must cover every degree of freedom, since
-    q holds every one), or every hinge and slide joint."""
+    q holds every one, in the model's order), or every hinge and slide joint."""
     movable = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     every = [j for j in range(model.njnt) if int(model.jnt_type[j]) in movable]
     if model.nq != model.nv or len(every) != model.njnt:
@@ -193,6 +193,13 @@ def robot_joints(model: mujoco.MjModel, names: Sequence[str] | None) -> list[int
     if sorted(ids) != every:
         missing = [model.joint(j).name for j in every if j not in ids]
         raise SceneError(f"robot.joints: every joint of the model must be listed (missing: {', '.join(missing)})")
+    if ids != every:
+        # q, and with it every per-joint list (velocity_limits, start.q, posture targets), is
+        # in the model's order: a list in another order would apply them to the wrong joints.
+        order = ", ".join(model.joint(j).name for j in every)
+        raise SceneError(
+            f"robot.joints: expected the model's joint order ({order}), which every per-joint list follows"
+        )
     return every
 
 

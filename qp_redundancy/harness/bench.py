@@ -10,6 +10,7 @@ the figures it is compared with (same ticks, rotating order) and only ratios are
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import resource
 import subprocess
@@ -32,6 +33,7 @@ from ..control.state import Reference, State
 from ..control.tasks import ObstacleDistanceSpec
 from ..errors import ConfigError
 from .config import Experiment, load_experiment
+from .config.experiment import ObstacleConfig
 from .exactness import exactness
 from .runner import build_scene, build_trajectory, run_experiment
 from .tick_components import tick_components
@@ -173,6 +175,16 @@ def interleaved_run(
     return timings, deviation
 
 
+def with_extra_cylinders(experiment: Experiment, positions: list[list[float]]) -> Experiment:
+    """The experiment with vertical cylinders ``bench_extra_<k>`` (radius 5 cm, half-height
+    40 cm) added at ``positions``, beside its own robot and obstacles."""
+    extra = {
+        f"bench_extra_{k}": ObstacleConfig(shape="cylinder", pos=list(pos), radius=0.05, half_height=0.4)
+        for k, pos in enumerate(positions)
+    }
+    return dataclasses.replace(experiment, obstacles={**experiment.obstacles, **extra})
+
+
 def extra_cylinder_positions(count: int) -> list[list[float]]:
     """``count`` cylinder centres on a circle of radius 1.5 m behind the arm (x < 0)."""
     angles: list[float] = list(np.linspace(0.6 * math.pi, 1.4 * math.pi, count)) if count else []
@@ -192,12 +204,14 @@ def scaling_run(
     counts: tuple[int, ...] = SCALING_COUNTS,
     reach_m: float | None = None,
 ) -> dict[str, float]:
-    """Median weighted-QP tick with ``counts`` obstacles, one soft distance task
-    (``obstacle: '*'``) covering them all in place of the per-obstacle ones, the loops
+    """Median weighted-QP tick with ``counts`` obstacles (the experiment's own and added
+    cylinders; a count below the experiment's own is measured at its own), one soft distance
+    task (``obstacle: '*'``) covering them all in place of the per-obstacle ones, the loops
     interleaved tick by tick; ``reach_m`` replaces the task's activation distance (the
     worst case: :data:`ALL_NEAR_REACH_M`, every pair near)."""
     runs: list[tuple[str, Controller[Any], np.ndarray, list[float]]] = []
-    template = params.tasks.get("avoid_red", ObstacleDistanceSpec(obstacle="obstacle_red"))
+    distance_specs = [spec for spec in params.tasks.values() if isinstance(spec, ObstacleDistanceSpec)]
+    template = distance_specs[0] if distance_specs else ObstacleDistanceSpec(obstacle="*")
     scaled = copy.deepcopy(params)
     for name in [n for n, spec in scaled.tasks.items() if isinstance(spec, ObstacleDistanceSpec)]:
         del scaled.tasks[name]
@@ -205,9 +219,9 @@ def scaling_run(
     if reach_m is not None:
         fields["activation_distance"] = reach_m
     scaled.tasks["avoid_all"] = ObstacleDistanceSpec(**fields)
-    for count in counts:
-        scene = Scene.with_extra_cylinders(experiment.scene_path, extra_cylinder_positions(count - 2))
-        scene.apply_obstacles({n: {"pos": o.pos, "radius": o.radius} for n, o in experiment.obstacles.items()})
+    base = len(build_scene(experiment).obstacle_ids)
+    for count in sorted({max(count, base) for count in counts}):
+        scene = build_scene(with_extra_cylinders(experiment, extra_cylinder_positions(count - base)))
         own = copy.deepcopy(scaled)
         own.removed_tasks = {*own.removed_tasks, *obstacle_task_names(scene)}  # no per-obstacle defaults
         controller = WeightedQpController(experiment.dt, own)
@@ -279,7 +293,7 @@ def run_benchmark(
     scaling = scaling_run(experiment, driver_params, min(ticks, 600))
     all_near = scaling_run(experiment, driver_params, min(ticks, 300), ALL_NEAR_COUNTS, ALL_NEAR_REACH_M)
     # The exact reference is quadprog, a test extra: without it there are no exactness figures.
-    exact = (
+    exact, reference_failures = (
         exactness(
             experiment,
             {"osqp": "osqp", "exact": EXACT_SOLVER},
@@ -287,7 +301,7 @@ def run_benchmark(
             [driver, *([hierarchical] if hierarchical else [])],
         )
         if quadprog_installed()
-        else None
+        else (None, None)
     )
     start = time.perf_counter()
     run_experiment(experiment)
@@ -319,6 +333,7 @@ def run_benchmark(
         "compare_wall_s": wall,
         "compare_ticks": total_ticks,
         "exactness_rad_s": exact,
+        "exactness_reference_failures": reference_failures,
         "long_horizon_peak_rss_mb": long_horizon_peak_rss_mb() if memory else None,
         "components_us": (
             {
@@ -330,13 +345,15 @@ def run_benchmark(
         ),
     }
     weighted = timings[driver].median_us
+    # 2 obstacles, or the experiment's own if it has more (then also the largest count)
+    fewest, most = scaling[min(scaling, key=int)], scaling[max(scaling, key=int)]
     ratios = {
         "weighted_vs_pseudoinverse": weighted / timings[pinv].median_us,
         "naive_vs_weighted": timings["naive_mink_osqp"].median_us / weighted,
-        "scaling_32_vs_2": scaling["32"] / scaling["2"],
+        "scaling_32_vs_2": scaling.get("32", most) / fewest,
         "weighted_exact_vs_pseudoinverse": timings[f"{driver}_{EXACT_SOLVER}"].median_us / timings[pinv].median_us,
         "mink_daqp_vs_weighted": timings["mink_daqp"].median_us / weighted,
-        "scaling_128_vs_2": scaling["128"] / scaling["2"],
+        "scaling_128_vs_2": scaling.get("128", most) / fewest,
     }
     for key, kind, statistic in (
         ("safe_vs_pseudoinverse", "safe_qp", "median_us"),

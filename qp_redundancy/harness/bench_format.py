@@ -8,6 +8,13 @@ from .bench import ALL_NEAR_REACH_M
 from .tick_components import format_components
 
 
+def reference_note(failures: int | None) -> str:
+    """What the exactness figure leaves out: ticks on which the exact reference failed."""
+    if not failures:
+        return ""
+    return f" ({failures} ticks on which the quadprog reference itself failed left out)"
+
+
 def format_benchmark(result: dict[str, Any]) -> str:
     lines = [
         f"tick times over {result['ticks']} ticks of the comparison scenario, loop driven by "
@@ -37,6 +44,7 @@ def format_benchmark(result: dict[str, Any]) -> str:
         "max |qdot - qdot_exact| over every tick (weighted and hierarchical QP; binding: velocity_limit 0.3 rad/s): "
         + (
             ", ".join(f"{k} nominal {v['nominal']:.1e}, binding {v['binding']:.1e} rad/s" for k, v in exact.items())
+            + reference_note(result.get("exactness_reference_failures"))
             if exact is not None
             else "not measured (the exact reference needs quadprog: pip install qp-redundancy[test])"
         ),

@@ -2,7 +2,8 @@
 
 Every QP controller of an experiment (weighted and hierarchical) is run with a backend under
 test and, on the very same states, with the exact reference (quadprog); the loop follows the
-reference's command. The figure is max over ticks and joints of |qdot - qdot_exact| (rad/s).
+reference's command. The figure is max over ticks and joints of |qdot - qdot_exact| (rad/s),
+over the ticks the reference solved.
 """
 
 from __future__ import annotations
@@ -38,9 +39,15 @@ def with_solver(experiment: Experiment, name: str, solver: str, velocity_limit: 
 
 def max_deviation(
     experiment: Experiment, name: str, solvers: list[str], velocity_limit: float | None, ticks: int
-) -> dict[str, float]:
+) -> tuple[dict[str, float], int]:
     """Max |qdot_solver - qdot_exact| over ``ticks`` ticks (rad/s) of controller ``name``, for
-    every solver of ``solvers``, the loop driven by the exact reference."""
+    every solver of ``solvers``, the loop driven by the exact reference, and the number of
+    ticks left out because the reference itself failed on them.
+
+    quadprog refuses some degenerate problems (dependent active rows, e.g. a hierarchy's box
+    rows once the null space is small): the controller then reports a solver failure and
+    commands its fallback, which is no exact solution to compare with.
+    """
     reference = with_solver(experiment, name, "quadprog_exact", velocity_limit)
     tested = {solver: with_solver(experiment, name, solver, velocity_limit) for solver in solvers}
     scene = build_scene(experiment)
@@ -50,22 +57,28 @@ def max_deviation(
         controller.reset(build_scene(experiment), q.copy())
     trajectory = build_trajectory(experiment)
     worst = dict.fromkeys(solvers, 0.0)
+    failed = 0
     for tick in range(ticks):
         target = trajectory(tick * experiment.dt)
+        events = len(reference.events)
         exact = reference(State(tick, tick * experiment.dt, q.copy()), target)
+        compared = len(reference.events) == events
+        failed += not compared
         for solver, controller in tested.items():
             qdot = controller(State(tick, tick * experiment.dt, q.copy()), target)
-            worst[solver] = max(worst[solver], float(np.abs(qdot - exact).max()))
+            if compared:
+                worst[solver] = max(worst[solver], float(np.abs(qdot - exact).max()))
         q = q + exact * experiment.dt
-    return worst
+    return worst, failed
 
 
 def exactness(
     experiment: Experiment, solvers: dict[str, str], ticks: int, names: list[str] | None = None
-) -> dict[str, dict[str, float]]:
+) -> tuple[dict[str, dict[str, float]], int]:
     """{label: {"nominal", "binding"}}: the largest deviation from the exact solution over the
     experiment's QP controllers ``names`` (default: all; as configured, and with the speed limit at
-    :data:`BINDING_VELOCITY_LIMIT_RAD_S`), ``solvers`` mapping a label to a solver name.
+    :data:`BINDING_VELOCITY_LIMIT_RAD_S`), ``solvers`` mapping a label to a solver name; and the
+    number of ticks left out because the reference failed (see :func:`max_deviation`).
 
     Raises:
         ValueError: quadprog, the exact reference, is not installed.
@@ -75,9 +88,11 @@ def exactness(
     if names is None:
         names = [n for n, s in experiment.controllers.items() if isinstance(s.params, QpParams)]
     result = {label: {"nominal": 0.0, "binding": 0.0} for label in solvers}
+    failed = 0
     for case, limit in (("nominal", None), ("binding", BINDING_VELOCITY_LIMIT_RAD_S)):
         for name in names:
-            worst = max_deviation(experiment, name, list(solvers.values()), limit, ticks)
+            worst, skipped = max_deviation(experiment, name, list(solvers.values()), limit, ticks)
+            failed += skipped
             for label, solver in solvers.items():
                 result[label][case] = max(result[label][case], worst[solver])
-    return result
+    return result, failed

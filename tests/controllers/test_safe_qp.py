@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import qpsolvers
 
+from qp_redundancy.control.clearance import soft_min_gradient
 from qp_redundancy.control.controllers import PreviewQpController, SafeQpController
 from qp_redundancy.control.controllers.hard_rows import HardRows
 from qp_redundancy.control.limits import VelocityDamperLimit
@@ -58,6 +59,86 @@ def test_zero_velocity_meets_every_hard_row_inside_and_outside_the_margin() -> N
         assert rows.violation(np.zeros(scene.nv)) <= 0.0
         assert np.all(rows.h >= 0.0)
     assert inside > 10 and outside > 10  # both cases were exercised
+
+
+def test_exact_check_never_lets_a_pair_end_a_tick_below_half_the_margin_or_closer() -> None:
+    """Whatever step the rows let through, the command keeps every pair at
+    d(q + dq) >= min(d(q), d_s / 2) on its exact distance. Random states with the closest
+    pair placed at 0.5 to 15 mm (inside and outside the margin), and steps driven straight at
+    the obstacle by two to six times that distance (the rows' linear model bypassed)."""
+    rng = np.random.default_rng(RNG_SEED + 1)
+    scene = Scene.load(SCENE)
+    controller = SafeQpController(DT)
+    controller.reset(scene, scene.q0)
+    floor = 0.5 * controller.params.safety_distance
+    data = mujoco.MjData(scene.model)
+    fromto = np.empty(6)
+    checked = cut_below_floor = 0
+    for _ in range(STATES * 4):
+        q, reference = random_state(rng, scene)
+        controller.kinematics.update(q)
+        pairs = measure_pairs(controller.kinematics, 1.0)
+        if not len(pairs) or pairs.distances.min() <= 0:
+            continue
+        # Slide the closest pair's obstacle along the pair's normal to a chosen distance.
+        closest = int(np.argmin(pairs.distances))
+        arm, obstacle = pairs.geoms[closest].tolist()
+        mujoco.mj_geomDistance(scene.model, controller.kinematics.data, arm, obstacle, 1.0, fromto)
+        normal = (fromto[:3] - fromto[3:]) / np.linalg.norm(fromto[:3] - fromto[3:])
+        name = next(n for n, g in scene.obstacle_ids.items() if g == obstacle)
+        target = rng.uniform(0.0005, 0.015)
+        scene.move_obstacle(name, scene.obstacle_position(name) + (pairs.distances[closest] - target) * normal)
+        controller(State(0, 0.0, q), reference)  # the tick's own bookkeeping (reach, lever)
+        pairs = measure_pairs(controller.kinematics, 1.0)
+        if not len(pairs) or pairs.distances.min() <= 0:
+            continue
+        closest = int(np.argmin(pairs.distances))
+        gradient = pairs.gradients[closest]
+        if gradient @ gradient < 1e-6:  # a pair the joints barely move (the base)
+            continue
+        dq = -gradient / (gradient @ gradient) * pairs.distances[closest] * rng.uniform(2.0, 6.0)
+        step = controller.exact_safe_step(q, dq, pairs)
+        data.qpos[:] = q + step
+        mujoco.mj_kinematics(scene.model, data)
+        for (arm, obstacle), before in zip(pairs.geoms.tolist(), pairs.distances.tolist()):
+            after = mujoco.mj_geomDistance(scene.model, data, arm, obstacle, 1.0, fromto)
+            assert after >= min(before, floor) - 1e-12, (before, after)
+        data.qpos[:] = q + 2 * step  # the step before the last halving went below the floor
+        mujoco.mj_kinematics(scene.model, data)
+        arm, obstacle = pairs.geoms[closest].tolist()
+        cut_below_floor += int(mujoco.mj_geomDistance(scene.model, data, arm, obstacle, 1.0, fromto) < floor)
+        checked += 1
+    assert checked > 30 and cut_below_floor > 10  # the check really bound
+
+
+def test_clearance_ascent_stops_short_of_the_kink_between_two_obstacles() -> None:
+    """Two pairs at nearly the same distance whose gradients oppose along a self-motion (the
+    arm between two posts): one tick of the ascent at the full gain would overshoot the soft
+    minimum's peak and flip sides every tick; the lowered gain climbs towards it instead. One
+    pair alone keeps the full gain."""
+    from qp_redundancy.control.pairs import PairSet
+
+    scene = Scene.load(SCENE)
+    controller = SafeQpController(DT, posture_map=False)
+    controller.reset(scene, scene.q0)
+    q = scene.q0.copy()
+    controller.kinematics.update(q)
+    u = np.linalg.svd(controller.kinematics.ee_jacobian())[2][-1]  # a self-motion direction
+    beta = controller.params.clearance_sharpness
+
+    def soft_min(d: np.ndarray) -> float:
+        return float(-np.log(np.exp(-beta * d).sum()) / beta)
+
+    for rate in (0.3, 0.6):  # m/rad along u; at 0.1 the full gain stays below the flip
+        pairs = PairSet(np.array([0.100, 0.1002]), np.array([rate * u, -rate * u]), np.zeros(2), np.zeros((2, 2), int))
+        step = controller.secondary_step(pairs, q)  # posture pull 0 at q0, no map: the ascent alone
+        before, after = soft_min(pairs.distances), soft_min(pairs.distances + pairs.gradients @ step)
+        _, grad = soft_min_gradient(pairs, beta)
+        full = DT * controller.params.clearance_gain * grad
+        overshoot = soft_min(pairs.distances + pairs.gradients @ full)
+        assert after > before > overshoot, (rate, before, after, overshoot)
+    single = PairSet(np.array([0.1]), np.array([0.3 * u]), np.zeros(1), np.zeros((1, 2), int))
+    assert controller.ascent_gain(single, 0.3 * u) == controller.params.clearance_gain
 
 
 def test_damper_limit_as_a_mink_limit_admits_zero_velocity() -> None:

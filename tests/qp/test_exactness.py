@@ -19,7 +19,8 @@ def test_backends_agree_with_the_exact_solution_on_every_tick(controller: str, v
     """max over ticks of |qdot - qdot_exact|: OSQP (refined) within 1e-6 rad/s, DAQP within
     1e-9 rad/s, with the configured speed limit and with one at which the joint box binds."""
     experiment = load_experiment(ROOT / "experiments" / "compare.yaml")
-    worst = max_deviation(experiment, controller, ["osqp", "daqp_exact"], velocity_limit, TICKS)
+    worst, reference_failures = max_deviation(experiment, controller, ["osqp", "daqp_exact"], velocity_limit, TICKS)
+    assert reference_failures == 0  # every tick compared
     assert worst["osqp"] <= 1e-6
     assert worst["daqp_exact"] <= 1e-9
 
@@ -100,3 +101,24 @@ def test_exact_backend_reports_infeasible_and_bad_data_without_raising() -> None
 def test_exact_backend_refuses_unknown_settings() -> None:
     with pytest.raises(ValueError, match="unknown DAQP setting"):
         DaqpBackend(primal_tolerance=1e-9)
+
+
+def test_ticks_on_which_the_reference_fails_are_left_out_and_counted(monkeypatch) -> None:
+    """A failed reference solve makes the controller command its fallback (zero velocity for
+    the weighted QP), which is no exact solution: such ticks are counted, not compared."""
+    experiment = load_experiment(ROOT / "experiments" / "compare.yaml")
+    original = QuadprogBackend.solve_problem
+    calls = {"n": 0}
+
+    def sometimes_failing(self, problem):
+        calls["n"] += 1
+        if calls["n"] % 7 == 0:
+            from qp_redundancy.control.qp.base import QpSolution
+
+            return QpSolution(None, False, "constraints are inconsistent, no solution")
+        return original(self, problem)
+
+    monkeypatch.setattr(QuadprogBackend, "solve_problem", sometimes_failing)
+    worst, reference_failures = max_deviation(experiment, "weighted_qp", ["osqp"], None, 70)
+    assert reference_failures == 10
+    assert worst["osqp"] <= 1e-6  # compared on the 60 ticks the reference solved

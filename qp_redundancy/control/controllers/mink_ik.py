@@ -37,7 +37,8 @@ class MinkIkParams:
         frame_lm_damping: FrameTask ``lm_damping`` (unitless, adds lm_damping ||W e||^2).
         feedforward: the frame target is p_d + v_d dt (true) or p_d alone (false, which lags
             by about v_d dt at alpha = 1).
-        velocity_limit: |qdot_j| bound of every joint through ``mink.VelocityLimit``, rad/s.
+        velocity_limit: |qdot_j| bound of every joint through ``mink.VelocityLimit``, rad/s
+            (the robot's own per-joint limit where that is smaller).
         collision_avoidance: add mink's ``CollisionAvoidanceLimit`` between the arm's
             collision geoms and the obstacles.
         collision_min_distance: its ``minimum_distance_from_collisions``, m.
@@ -69,6 +70,15 @@ def arm_joint_names(model: mujoco.MjModel) -> list[str]:
     """Names of the model's hinge and slide joints (the joints mink's VelocityLimit bounds)."""
     kinds = {int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)}
     return [model.joint(j).name for j in range(model.njnt) if int(model.jnt_type[j]) in kinds]
+
+
+def joint_speed_limits(scene: Scene, velocity_limit: float) -> list[float]:
+    """Per joint (model order), the smaller of ``velocity_limit`` and the robot's own speed
+    limit, rad/s: the bound every controller is held to."""
+    own = scene.velocity_limits
+    if own is None:
+        return [float(velocity_limit)] * scene.nv
+    return [min(float(velocity_limit), float(v)) for v in own]
 
 
 def _collision_limit(scene: Scene, params: MinkIkParams) -> mink.CollisionAvoidanceLimit | None:
@@ -154,7 +164,7 @@ class MinkIkController(Controller[MinkIkParams]):
         self.tasks: list[mink.Task] = [self.frame_task, self.posture_task]
         self.limits: list[mink.Limit] = [
             mink.ConfigurationLimit(model),
-            mink.VelocityLimit(model, {name: p.velocity_limit for name in arm_joint_names(model)}),
+            mink.VelocityLimit(model, dict(zip(arm_joint_names(model), joint_speed_limits(scene, p.velocity_limit)))),
         ]
         self.collision_limit = _collision_limit(scene, p)
         if self.collision_limit is not None:

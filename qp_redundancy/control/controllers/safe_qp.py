@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 
 from ...errors import ConfigError
-from ..clearance import ClearancePostureMap, soft_min_gradient
+from ..clearance import ClearancePostureMap, soft_min_curvature, soft_min_gradient
 from ..kinematics import Kinematics
 from ..limits import JointBoxLimit, VelocityDamperLimit
 from ..pairs import REACH_MARGIN_M, PairSet, closest_distance, lever_bound_m, measure_pairs
@@ -32,6 +32,16 @@ if TYPE_CHECKING:
 
 # Exact-distance backtracking: halvings of the step tried before the step becomes zero.
 _BACKTRACK_HALVINGS = 7
+# The exact check's floor, as a fraction of the safety distance d_s: a pair at or beyond
+# this never ends a tick below it, a pair inside it never ends a tick closer. A floor that
+# shrinks with the distance (min(d, d_s) / 2, halving tick after tick) let a box face ride a
+# corner's flat-face distance down to micrometres, which the linear rows cannot see.
+EXACT_FLOOR_FRACTION = 0.5
+# The clearance ascent's step along its free direction, as a fraction of the distance to the
+# peak of the soft minimum's quadratic model there (ascent_gain). 0.5 removed a joint reversing
+# at full speed on every tick of an arm between two posts (a KUKA iiwa model), and changed no
+# outcome on the xArm's random suites nor the clearance on the Panda's comparison.
+ASCENT_CURVATURE_FRACTION = 0.5
 # Exact distances are queried up to this (m); every requirement is far below it.
 _CHECK_CUTOFF_M = 1.0
 # A residual (m) below this is not worth a second QP when a row truncates the correction.
@@ -64,7 +74,7 @@ class SafeQpController(Controller[SafeQpParams]):
     * G dq <= h: :class:`~qp_redundancy.control.limits.VelocityDamperLimit`, the damper
       -grad d . dq <= max(0, k_d dt (d - d_s) + drift dt) on every pair with d < d_i; h >= 0,
       so zero velocity meets every row in every state, inside the margin included.
-    * dq_sec = dt clip(k_c grad f, v_c) + dt k_p (q* - q) + dt clip(k_m (q_m(t) - q) + q_m',
+    * dq_sec = dt clip(k grad f, v_c) + dt k_p (q* - q) + dt clip(k_m (q_m(t) - q) + q_m',
       v_m), with q_m(t) = q_map(s(t + T)), s(t) the parameter on PA-PB of p_d(t), T =
       ``posture_map_lookahead``, and q_m' = (q_m(t + dt) - q_m(t)) / dt (rad/s; 0 unless
       ``posture_map_feedforward``); clip(x, v) scales x to the Euclidean norm v where it
@@ -75,6 +85,9 @@ class SafeQpController(Controller[SafeQpParams]):
       which the map's posture moves with the reference, so the arm follows it without the
       lag 1/k_m of a pull alone); lambda small makes them act (to O(lambda)) only in the null
       space of tracking, while every hard row holds.
+      k = min(k_c, 1 / (2 dt kappa)) (:meth:`ascent_gain`): kappa the soft minimum's
+      curvature along the ascent's free direction, so that one tick climbs at most halfway to
+      the peak of f's quadratic model and never flips across a kink of the minimum.
     * When the hard rows forbid tracking, the minimiser is the least-squares tracking step
       within them (the lambda term only regularises).
     * Second-order step (``second_order``): with r = p* - p(q + dq) evaluated by forward
@@ -83,9 +96,11 @@ class SafeQpController(Controller[SafeQpParams]):
       better, by predicted error |p* - p(q + dq')|, of dq + t J^T (J J^T)^-1 r (the largest t in
       [0, 1] that keeps every row) and the QP solved again with its target moved by r.
     * Exact-distance backtracking: the command is t dq with the largest t in {1, 1/2, ...,
-      1/64, 0} such that every pair keeps d(q + t dq) >= min(d(q), d_s) / 2 on its exact
-      distance (checked for the pairs a travel bound cannot clear); t = 0 meets it, so d stays
-      > 0 on every tick from any start with d > 0, whatever the curvature the rows miss.
+      1/64, 0} such that every pair keeps d(q + t dq) >= min(d(q), d_s / 2) on its exact
+      distance (checked for the pairs a travel bound cannot clear); t = 0 meets it, so a pair
+      never ends a tick below d_s / 2 once it is there, a pair that starts closer never gets
+      closer, and d stays > 0 from any start with d > 0, whatever the rows' linearisation
+      misses (curvature at full speed, or a box face turning on a corner).
     * Failure handling (:class:`RowSolver`): a daqp failure is retried (event
       ``solver_retry``; the command is still the QP's minimiser); only if every solver fails
       (event ``solver_failure``) the command is the least-squares step scaled into the rows.
@@ -207,8 +222,31 @@ class SafeQpController(Controller[SafeQpParams]):
         if p.clearance_gain > 0 and len(pairs):
             value, grad = soft_min_gradient(pairs, p.clearance_sharpness)
             self.last_clearance = value
-            step = step + dt * capped(p.clearance_gain * grad, p.clearance_speed)
+            step = step + dt * capped(self.ascent_gain(pairs, grad) * grad, p.clearance_speed)
         return np.asarray(step)
+
+    def ascent_gain(self, pairs: PairSet, grad: np.ndarray) -> float:
+        """k_c, lowered where one tick of the ascent would overshoot the soft minimum's peak:
+
+            k = min(k_c, ASCENT_CURVATURE_FRACTION / (dt kappa)),
+
+        kappa = -f'' (m/rad^2, :func:`~qp_redundancy.control.clearance.soft_min_curvature`)
+        along u, the ascent's direction in the null space of tracking, (I - J+ J) grad f
+        normalised (the part of the step the QP lets through). The step dt k grad f then moves
+        the arm along u by at most a fraction of the distance 1/kappa to the peak of f's
+        quadratic model, so it cannot flip from one side of a kink to the other on every tick
+        (with the arm between two obstacles, such a flip is a joint reversing at full speed
+        each tick while the end effector stays on the path)."""
+        p = self.params
+        J = self.kinematics.ee_jacobian()
+        free = grad - J.T @ (inverse_3x3(J @ J.T) @ (J @ grad))
+        norm = math.sqrt(float(free @ free))
+        if not norm > 0.0:  # no free direction (or a singular J): nothing to overshoot along
+            return p.clearance_gain
+        curvature = soft_min_curvature(pairs, p.clearance_sharpness, free / norm)
+        if curvature * p.clearance_gain * self.dt <= ASCENT_CURVATURE_FRACTION:
+            return p.clearance_gain
+        return ASCENT_CURVATURE_FRACTION / (curvature * self.dt)
 
     def __call__(self, state: State, reference: Reference) -> np.ndarray:
         p, dt, kin = self.params, self.dt, self.kinematics
@@ -255,11 +293,13 @@ class SafeQpController(Controller[SafeQpParams]):
         """The step t dq with the largest t in {1, 1/2, ..., 1/64, 0} that keeps every
         arm-obstacle pair, on its exact distance at q + t dq, at
 
-            d(q + t dq) >= min(d(q), d_s) / 2   (m).
+            d(q + t dq) >= min(d(q), d_s / 2)   (m).
 
         The linear damper rows make t = 1 the rule; this catches what their first-order
-        model misses (curvature at full speed). t = 0 meets it, so by induction d stays > 0 on
-        every tick from any start with d > 0, whatever the curvature.
+        model misses (curvature at full speed; for flat faces, such as an arm box against a
+        box or a cylinder, the distance is a minimum over corners and turns from one witness
+        to another). t = 0 meets it, so by induction no pair falls below d_s / 2 once at or
+        beyond it, and none gets closer from inside it: d stays > 0 from any start with d > 0.
 
         No arm point moves by more than L sum_i |dq_i| (L from :func:`lever_bound_m`, m), so
         a pair farther than d_s / 2 + L sum_i |dq_i| cannot fall below its requirement: only
@@ -267,17 +307,18 @@ class SafeQpController(Controller[SafeQpParams]):
         when the step is longer than that allows, every unmeasured pair is checked too.
         """
         p = self.params
-        threshold = 0.5 * p.safety_distance + self._lever_m * float(np.abs(dq).sum())
+        threshold = EXACT_FLOOR_FRACTION * p.safety_distance + self._lever_m * float(np.abs(dq).sum())
         close = pairs.distances < threshold
         ids: list[tuple[int, int]] = [(int(a), int(b)) for a, b in pairs.geoms[close].tolist()]
-        required: list[float] = (0.5 * np.minimum(pairs.distances[close], p.safety_distance)).tolist()
+        floor = EXACT_FLOOR_FRACTION * p.safety_distance
+        required: list[float] = np.minimum(pairs.distances[close], floor).tolist()
         if self._reach_m < threshold:  # a long step: unmeasured pairs may matter too
             known = {(int(a), int(b)) for a, b in pairs.geoms.tolist()}
             for arm in self.scene.arm_geom_ids:
                 for obstacle in self.scene.obstacle_ids.values():
                     if (int(arm), int(obstacle)) not in known:
                         ids.append((int(arm), int(obstacle)))
-                        required.append(0.5 * p.safety_distance)
+                        required.append(floor)
         if not ids:
             return dq
         model, data, fromto = self.scene.model, self._data, self._fromto

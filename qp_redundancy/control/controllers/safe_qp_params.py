@@ -25,8 +25,9 @@ class SafeQpParams:
         safety_distance: d_s (m), the distance the velocity damper never lets the arm cross.
         detection_distance: d_i (m); arm-obstacle pairs closer than this get a hard row.
         damper_gain: k_d (1/s) of the damper d' >= -k_d (d - d_s) (k_d dt <= 1).
-        clearance_gain: k_c (rad^2/(m s)); null-space ascent dq_c = k_c dt grad f, with f
-            the soft minimum of all arm-obstacle distances.
+        clearance_gain: k_c (rad^2/(m s)); null-space ascent dq_c = k dt grad f, with f
+            the soft minimum of all arm-obstacle distances and k = k_c unless one tick would
+            overshoot f's peak (then lower; see ``SafeQpController.ascent_gain``).
         clearance_sharpness: beta (1/m) of the soft minimum f = -1/beta log sum exp(-beta d).
         clearance_band: pairs farther than the closest exact distance plus this (m) are left
             out of f (their weight is below exp(-beta band)).

@@ -111,10 +111,12 @@ class DaqpBackend(QpBackend):
             rows[m_ineq + m_two_sided :] = A
             upper[start:] = b
             lower[start:] = b
-        if not (np.isfinite(self._H).all() and np.isfinite(self._f).all() and np.isfinite(rows).all()):
+        # H, f and the rows share one buffer, the bounds another: one check each (a sum is
+        # finite only if every term is; a bound may be infinite, never NaN).
+        if not math.isfinite(self._data.sum()):
             self._warm = False
             return QpSolution(None, False, "non-finite problem data")
-        if np.isnan(upper).any() or np.isnan(lower).any():
+        if np.isnan(self._bounds).any():
             self._warm = False
             return QpSolution(None, False, "NaN bound")
         flag = self._model.update(**self._update_arguments) if self._warm else self._setup(None)
@@ -129,11 +131,15 @@ class DaqpBackend(QpBackend):
         n, m_simple, m_ineq, m_two_sided, m_eq = key
         m_rows = m_ineq + m_two_sided + m_eq
         m = m_simple + m_rows
-        self._H = np.zeros((n, n))
-        self._f = np.zeros(n)
-        self._rows = np.zeros((m_rows, n))
-        self._upper = np.full(m, np.inf)
-        self._lower = np.full(m, -np.inf)  # G's rows keep -inf for good
+        self._data = np.zeros(n * n + n + m_rows * n)
+        self._H = self._data[: n * n].reshape(n, n)
+        self._f = self._data[n * n : n * n + n]
+        self._rows = self._data[n * n + n :].reshape(m_rows, n)
+        self._bounds = np.empty(2 * m)
+        self._upper = self._bounds[:m]
+        self._lower = self._bounds[m:]
+        self._upper[:] = np.inf
+        self._lower[:] = -np.inf  # G's rows keep -inf for good
         self._sense = np.zeros(m, dtype=np.intc)
         self._sense[m - m_eq :] = _EQUALITY
         arguments: dict[str, np.ndarray] = {"H": self._H, "f": self._f}

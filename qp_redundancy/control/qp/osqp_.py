@@ -27,6 +27,7 @@ every solve whose active set is empty and has no such fallback.
 from __future__ import annotations
 
 import math
+import operator
 from typing import Any
 
 import numpy as np
@@ -57,6 +58,9 @@ ACTIVE_MULTIPLIER = 1e-7
 # this, relative to the size of the numbers involved.
 REFINE_TOLERANCE = 1e-12
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
+# Up to this many rows the refinement's checks run on Python lists (a numpy call costs about
+# a microsecond whatever its size); beyond, on arrays.
+_LIST_CHECK_MAX_ROWS = 32
 
 
 def upper_triangle_order(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -224,10 +228,12 @@ class OsqpBackend(QpBackend):
         """The exact minimiser on the active set OSQP's multipliers y name, or None when it
         fails a check (see the module)."""
         C, l, u, n = self._C, self._l, self._u, len(q)
+        # Reductions over a few entries are cheaper on a Python list than through numpy.
+        multipliers = y.tolist()
         if (
             not self._has_equality
-            and -ACTIVE_MULTIPLIER <= y.min(initial=0.0)
-            and y.max(initial=0.0) <= ACTIVE_MULTIPLIER
+            and -ACTIVE_MULTIPLIER <= min(multipliers, default=0.0)
+            and max(multipliers, default=0.0) <= ACTIVE_MULTIPLIER
         ):
             return self._unconstrained(P, q)
         upper = y > ACTIVE_MULTIPLIER
@@ -270,18 +276,25 @@ class OsqpBackend(QpBackend):
         _, candidate, info = lapack.dposv(P, -q)
         if info != 0:
             return None
-        residual = P @ candidate
+        residual = P.dot(candidate)
         residual += q
-        if max(residual.max(), -residual.min()) > REFINE_TOLERANCE * (1.0 + max(q.max(), -q.min())):
+        if max(map(abs, residual.tolist())) > REFINE_TOLERANCE * (1.0 + max(map(abs, q.tolist()))):
             return None
         return candidate if self._meets_rows(candidate) else None
 
     def _meets_rows(self, candidate: np.ndarray) -> bool:
         """Whether C x lies within [l, u] to :data:`REFINE_TOLERANCE` (for a box alone, C x is
         x itself)."""
-        value = candidate if self._identity_rows else self._C @ candidate
-        above = (value - self._u).max(initial=0.0) > REFINE_TOLERANCE
-        return not (above or (self._l - value).max(initial=0.0) > REFINE_TOLERANCE)
+        value = candidate if self._identity_rows else self._C.dot(candidate)
+        if len(value) > _LIST_CHECK_MAX_ROWS:
+            above = (value - self._u).max(initial=0.0) > REFINE_TOLERANCE
+            return not (above or (self._l - value).max(initial=0.0) > REFINE_TOLERANCE)
+        entries = value.tolist()
+        if not entries:
+            return True
+        above = max(map(operator.sub, entries, self._u.tolist()))
+        below = max(map(operator.sub, self._l.tolist(), entries))
+        return bool(above <= REFINE_TOLERANCE and below <= REFINE_TOLERANCE)
 
     def _allocate(self, key: tuple[int, int, int, int, bool]) -> None:
         """Buffers and the fixed pattern for a new problem shape; the next solve sets up."""

@@ -252,7 +252,8 @@ def clearance_ceiling(
 
     periodic = np.isfinite(lo) & np.isfinite(hi) & (hi - lo >= 2 * np.pi - 1e-9) & hinge
     periodic |= hinge & ~(np.isfinite(lo) & np.isfinite(hi))
-    centre = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), q_start)
+    bounded = np.isfinite(lo) & np.isfinite(hi)
+    centre = np.where(bounded, 0.5 * (np.where(bounded, lo, 0.0) + np.where(bounded, hi, 0.0)), q_start)
 
     def draw() -> np.ndarray:
         """A random configuration: hinges spanning a full turn uniform over one turn around
