@@ -19,8 +19,11 @@ from .cli_support import (
     EXIT_BAD_INPUT,
     EXIT_ENVIRONMENT,
     EXIT_POINTS_FAILED,
+    OneLineParser,
     budget_options,
     caused_by_interrupt,
+    check_batch_options,
+    check_engine,
     command_signals,
     interrupted,
     non_negative_time,
@@ -48,14 +51,14 @@ def _batch_arguments(parser: argparse.ArgumentParser, config_help: str, items: s
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="qp-redundancy",
         description=DESCRIPTION,
         epilog=EXAMPLES[""],
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"qp-redundancy {__version__}")
-    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=OneLineParser)
     run = subcommand(commands, "run", "run every controller of an experiment file")
     run.add_argument("config", type=Path, help="experiment YAML, or the name of a shipped experiment")
     run.add_argument(
@@ -120,13 +123,6 @@ def _engine_arguments(command: argparse.ArgumentParser) -> None:
     command.add_argument(
         "--address", default=None, help="Ray cluster to connect to (--engine ray; default: start a local instance)"
     )
-
-
-def _check_workers(args: argparse.Namespace) -> None:
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError("--workers", "--workers", f"expected a positive number of workers, got {args.workers}")
-    if args.address is not None and args.engine != "ray":
-        raise ConfigError("--address", "--address", "only meaningful with --engine ray")
 
 
 def _verbosity_options(command: argparse.ArgumentParser) -> None:
@@ -246,12 +242,13 @@ def _sweep(args: argparse.Namespace) -> int:
     from .harness.results.folders import check_output_folder, open_results_folder
     from .harness.sweep import load_sweep, run_sweep, write_sweep_results
 
-    _check_workers(args)
+    check_batch_options(args)
     sweep = load_sweep(find_config(args.config), args.overrides)
     out_dir = check_output_folder(args.out or Path("results") / sweep.name)
     for point in sweep.points:
         check_budget(point.experiment, args.max_ticks, args.max_memory_gb)
     replaced = _replaced(out_dir)  # the cached points are kept and reused; the tables are rewritten
+    check_engine(args.engine)
     open_results_folder(out_dir)
     outcome = run_sweep(
         sweep,
@@ -284,12 +281,13 @@ def _benchmark(args: argparse.Namespace) -> int:
     from .harness.progress import JobProgress, Progress
     from .harness.results.folders import check_output_folder, open_results_folder
 
-    _check_workers(args)
+    check_batch_options(args)
     started = time.perf_counter()
     suite = load_suite(find_config(args.config), args.overrides)
     out_dir = check_output_folder(args.out or Path("results") / suite.name)
     for scene in suite.scenes:  # each scene is one run of every controller, in one worker
         check_budget(scene.experiment, args.max_ticks, args.max_memory_gb)
+    check_engine(args.engine)
     open_results_folder(out_dir)
     outcome = run_benchmark(
         suite,

@@ -1,5 +1,6 @@
 """What the command line shares besides its parser: exit statuses, what SIGINT and SIGTERM do,
-argparse types for numbers, and the cost-budget options."""
+argparse types for numbers, the cost-budget options, one-line option errors and the engine
+check."""
 
 from __future__ import annotations
 
@@ -9,7 +10,9 @@ import math
 import signal
 from collections.abc import Callable, Iterator
 from types import FrameType
-from typing import Any
+from typing import Any, NoReturn
+
+from .errors import ConfigError
 
 # Exit statuses: 0 done; 1 the machine cannot do it (or a bug); 2 bad input, nothing run or
 # written; 3 a sweep finished but some of its points failed (each recorded with its error);
@@ -106,3 +109,27 @@ def command_signals() -> Iterator[None]:
     finally:
         for restored, handler in previous.items():
             signal.signal(restored, handler)
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with its errors on one line (``error: <command>: <what>``, exit 2) instead of
+    the usage block; ``--help`` still prints the usage."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
+def check_engine(engine: str) -> None:
+    """The engine asked for can run here, checked before any results folder is opened."""
+    if engine == "ray":
+        from .harness.engine.ray_ import check_ray
+
+        check_ray()
+
+
+def check_batch_options(args: argparse.Namespace) -> None:
+    """--workers positive, --address only with --engine ray (sweep and benchmark)."""
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers", "--workers", f"expected a positive number of workers, got {args.workers}")
+    if args.address is not None and args.engine != "ray":
+        raise ConfigError("--address", "--address", "only meaningful with --engine ray")

@@ -270,10 +270,37 @@ def _box_scene(text: str) -> str:
         "dynamic_dt",
         "empty_controllers",
         "braces_empty",
+        "waypoint_far",
+        "circle_centre_far",
+        "circle_radius_huge",
+        "circle_normal_tiny",
+        "obstacle_far",
+        "new_box_with_radius",
+        "collision_geoms_not_a_list",
+        "joint_listed_twice",
+        "no_joints",
     ],
 )
 def test_input_that_would_fail_later_is_refused_now(tmp_path, capsys, case) -> None:
+    robot = {"model": SCENE}
+    circle = ["trajectory.type=circle", "trajectory.center=[0.6, 0, 0.3]", "trajectory.radius=0.05"]
+    joints = [f"joint{i}" for i in range(1, 8)]
     configs = {
+        "waypoint_far": (
+            quick_config(),
+            ["trajectory.type=waypoints", "trajectory.points=[[0.6, 0, 0.2], [2000, 0, 0.2]]"],
+        ),
+        "circle_centre_far": (quick_config(), [*circle, "trajectory.center=[2000, 0, 0.3]"]),
+        "circle_radius_huge": (quick_config(), [*circle, "trajectory.radius=1e300"]),
+        "circle_normal_tiny": (quick_config(), [*circle, "trajectory.normal=[1e-320, 0, 0]"]),
+        "obstacle_far": (quick_config(), ["obstacles.obstacle_red.pos=[1e300, 0.2, 0.4]"]),
+        "new_box_with_radius": (
+            quick_config(obstacles={"crate": {"shape": "box", "pos": [1.3, 0, 0.9], "size": [0.1] * 3, "radius": 0.1}}),
+            [],
+        ),
+        "collision_geoms_not_a_list": (quick_config(robot={**robot, "collision_geoms": 5}), []),
+        "joint_listed_twice": (quick_config(robot={**robot, "joints": [*joints[:6], "joint6"]}), []),
+        "no_joints": (quick_config(robot={"model": str(_jointless_model(tmp_path)), "start": {"q": []}}), []),
         "pa_huge": (quick_config(controllers={"qp": QP}), ["trajectory.pa=[1e308, 0, 0]"]),
         "no_actuators": (
             quick_config(scene=str(scene_copy(tmp_path / "s1", arm_edit=without_actuators)), simulation="dynamic"),
@@ -315,6 +342,69 @@ def test_input_that_would_fail_later_is_refused_now(tmp_path, capsys, case) -> N
     }
     config, sets = configs[case]
     refused(capsys, tmp_path, config, sets)
+
+
+def _jointless_model(folder) -> object:
+    """A model whose 'arm' has collision geoms and a site but no joint."""
+    path = folder / "jointless.xml"
+    path.write_text(
+        '<mujoco><worldbody><body name="base"><geom name="g1" type="capsule" fromto="0 0 0 0 0 0.3" size="0.04"/>'
+        '<site name="tip" pos="0 0 0.3"/></body></worldbody></mujoco>'
+    )
+    return path
+
+
+def test_removing_a_default_task_runs_and_draws_its_plots(tmp_path, capsys) -> None:
+    config = quick_config(
+        controllers={
+            "qp": {**QP, "tasks": {"avoid_red": None}},
+            "h": {"type": "hierarchical_qp", "tasks": {"posture": None}},
+        }
+    )
+    out = tmp_path / "out"
+    code, err = run(["run", str(write_config(tmp_path, config)), "--out", str(out), "--quiet"], capsys)
+    assert code == 0, err
+    assert (out / "clearance.png").is_file() and (out / "metrics.json").is_file()
+    tasks = json.loads((out / "metrics.json").read_text())["config"]["controllers"]["qp"]["tasks"]
+    assert tasks["avoid_red"] is None and "avoid_green" in tasks
+
+
+def test_a_path_into_another_folder_is_never_taken_for_a_shipped_experiment(tmp_path, capsys, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    code, err = run(["run", "nosuchdir/compare.yaml", "--quiet"], capsys)
+    assert code == 2 and err.count("\n") == 1 and "nosuchdir/compare.yaml" in err and "file not found" in err
+    assert not (tmp_path / "results").exists()
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["sweep", "x.yaml", "--workers", "two"], ["run", "x.yaml", "-q", "-v"], ["runn"], [], ["bench", "--ticks", "0"]],
+)
+def test_a_bad_option_is_one_error_line(args, capsys) -> None:
+    code = main(args)
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("error: qp-redundancy") and err.count("\n") == 1, err
+
+
+def test_an_out_name_longer_than_the_file_system_allows_is_refused(tmp_path, capsys) -> None:
+    out = tmp_path / ("n" * 300)
+    code, err = run(["run", str(write_config(tmp_path, quick_config())), "--out", str(out), "--quiet"], capsys)
+    assert code == 2 and err.count("\n") == 1 and "longer than" in err, err
+
+
+def test_ray_missing_leaves_no_results_folder(tmp_path, capsys, monkeypatch) -> None:
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
+    base = quick_config(controllers={"qp": QP})
+    write_config(tmp_path, base, "base.yaml")
+    sweep = write_config(
+        tmp_path, {"name": "s", "base": "base.yaml", "grid": {"controllers.qp.damping": [1e-4]}}, "s.yaml"
+    )
+    out = tmp_path / "out"
+    code, err = run(["sweep", str(sweep), "--out", str(out), "--engine", "ray"], capsys)
+    assert code == 1 and "pip install 'qp-redundancy[ray]'" in err
+    assert not out.exists()
 
 
 def test_the_osqp_backend_never_raises_on_non_finite_data() -> None:

@@ -182,6 +182,8 @@ def robot_joints(model: mujoco.MjModel, names: Sequence[str] | None) -> list[int
     every = [j for j in range(model.njnt) if int(model.jnt_type[j]) in movable]
     if model.nq != model.nv or len(every) != model.njnt:
         raise SceneError("the model has free or ball joints; only hinge and slide joints are supported")
+    if not every:
+        raise SceneError("the model has no joints: a robot needs at least one hinge or slide joint")
     if names is None:
         return every
     ids = []
@@ -189,6 +191,8 @@ def robot_joints(model: mujoco.MjModel, names: Sequence[str] | None) -> list[int
         j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
         if j < 0:
             raise SceneError(f"robot.joints: the model has no joint '{name}'")
+        if j in ids:
+            raise SceneError(f"robot.joints: joint '{name}' is listed twice")
         ids.append(j)
     if sorted(ids) != every:
         missing = [model.joint(j).name for j in every if j not in ids]
@@ -226,6 +230,8 @@ def collision_geoms(
     else (``auto``) every geom of the arm's bodies that can collide (contype or conaffinity set)."""
     if isinstance(selection, str) and selection != "auto":
         selection = [selection]
+    if not (selection == "auto" or isinstance(selection, list)):
+        raise SceneError(f"robot.collision_geoms: expected 'auto' or a list of geom names, got {selection!r}")
     if isinstance(selection, list):
         if not selection or not all(isinstance(s, str) for s in selection):
             raise SceneError("robot.collision_geoms: expected 'auto' or a non-empty list of geom names")

@@ -49,6 +49,10 @@ def check_joint_types(model: mujoco.MjModel) -> None:
             )
 
 
+# The first 4 bytes of every file mj_saveModel writes (MuJoCo's ID_HEADER).
+MJB_HEADER_ID = 54321
+
+
 @dataclass
 class Scene:
     """A compiled model with the handles every controller and the loop share.
@@ -109,6 +113,11 @@ class Scene:
         shaped = {n: o for n, o in obstacles.items() if o.shape is not None}
         try:
             if path.suffix == ".mjb":  # a compiled model, as a results folder keeps it
+                # MuJoCo warns (and writes MUJOCO_LOG.TXT in the working folder) on a file
+                # without its header: such a file is refused before MuJoCo reads it.
+                with path.open("rb") as handle:
+                    if int.from_bytes(handle.read(4), "little") != MJB_HEADER_ID:
+                        raise SceneError(f"cannot read scene {path}: not a compiled MuJoCo model (no mjb header)")
                 model = mujoco.MjModel.from_binary_path(str(path))
             elif shaped or (end_effector is not None and end_effector.body is not None):
                 spec = mujoco.MjSpec.from_file(str(path))

@@ -23,6 +23,7 @@ from ...control.params import Ge, Gt, OneOf, parse_dataclass, plain
 from ...control.plant import substeps
 from ...control.robot import ObstacleSpec, RobotSpec
 from ...control.scene import Scene
+from ...control.trajectory import MAX_COORDINATE_M
 from ...errors import ConfigError, SceneError
 from ..results.folders import check_plain_name
 from .checks import MAX_CHECKED_TICKS, check_motion_values, check_path, controller_body, scene_digest
@@ -230,6 +231,18 @@ def experiment_from_dict(
         where = f"obstacles.{name}"
         if obstacle.pos is not None and len(obstacle.pos) != 3:
             raise ConfigError(source, f"{where}.pos", f"expected 3 coordinates, got {len(obstacle.pos)}")
+        if obstacle.pos is not None and not all(abs(c) <= MAX_COORDINATE_M for c in obstacle.pos):
+            raise ConfigError(
+                source, f"{where}.pos", f"expected coordinates within {MAX_COORDINATE_M:g} m, got {obstacle.pos}"
+            )
+        if obstacle.shape == "box" and (obstacle.radius is not None or obstacle.half_height is not None):
+            raise ConfigError(
+                source,
+                f"{where}.radius" if obstacle.radius is not None else f"{where}.half_height",
+                "a box takes half-sizes `size` (m); radius and half_height are for cylinders, capsules and spheres",
+            )
+        if obstacle.shape == "sphere" and obstacle.half_height is not None:
+            raise ConfigError(source, f"{where}.half_height", "a sphere takes a radius only")
         if obstacle.shape is not None and obstacle.geom is not None:
             raise ConfigError(source, where, "expected either shape (a new obstacle) or geom (one of the model's)")
         if obstacle.motion is not None:
@@ -310,13 +323,17 @@ def builtin_experiments() -> dict[str, Path]:
 
 
 def find_config(path: str | Path) -> Path:
-    """``path`` as given if it exists, else a shipped experiment of that name
-    (``compare`` or ``compare.yaml``), else ``path`` (reading it then reports it missing)."""
+    """``path`` as given if it exists, else a shipped experiment of that name (``compare``,
+    ``compare.yaml`` or ``experiments/compare.yaml``, the spellings the README uses), else
+    ``path`` (reading it then reports it missing): a path into another folder that does not
+    exist is never taken for a shipped experiment."""
     candidate = Path(path)
     if candidate.is_file():
         return candidate
+    text = str(path).replace("\\", "/")
+    by_name = "/" not in text or (text.count("/") == 1 and text.startswith("experiments/"))
     shipped = builtin_experiments().get(candidate.stem if candidate.suffix in ("", ".yaml") else "")
-    if shipped is not None and len(candidate.parts) <= 2:
+    if shipped is not None and by_name:
         return shipped
     return candidate
 

@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike
 
 from ...control.params import Gt, Le, OneOf
 from ...control.paths import Trajectory, circle_path, waypoint_path
-from ...control.trajectory import LineTrajectory
+from ...control.trajectory import MAX_COORDINATE_M, LineTrajectory
 from ...errors import ConfigError
 
 
@@ -55,8 +55,21 @@ def check_trajectory(t: TrajectoryConfig, source: str) -> None:
             what = "coordinates" if size == 3 else "components (w, x, y, z)"
             raise ConfigError(source, f"trajectory.{key}", f"expected {size} {what}, got {len(value)}")
 
+    def within(key: str, value: list[float] | None) -> None:
+        if value is not None and not all(abs(c) <= MAX_COORDINATE_M for c in value):
+            raise ConfigError(
+                source, f"trajectory.{key}", f"expected coordinates within {MAX_COORDINATE_M:g} m, got {value}"
+            )
+
     for key in ("pa", "pb", "start", "center", "normal"):
         vector(key, getattr(t, key))
+    within("center", t.center)
+    for i, point in enumerate(t.points or []):
+        within(f"points[{i}]", point)
+    if t.radius is not None and t.radius > MAX_COORDINATE_M:
+        raise ConfigError(
+            source, "trajectory.radius", f"expected a radius within {MAX_COORDINATE_M:g} m, got {t.radius}"
+        )
     vector("orientation", t.orientation, 4)
     if t.orientation is not None and t.type != "circle":
         raise ConfigError(
@@ -75,8 +88,9 @@ def check_trajectory(t: TrajectoryConfig, source: str) -> None:
     if t.type == "circle":
         if t.center is None or t.radius is None:
             raise ConfigError(source, "trajectory.center", "a circle needs center and radius")
-        if not any(t.normal):
-            raise ConfigError(source, "trajectory.normal", "expected a non-zero normal")
+        norm = float(np.linalg.norm(np.asarray(t.normal, dtype=float)))
+        if not 1e-9 <= norm <= MAX_COORDINATE_M:
+            raise ConfigError(source, "trajectory.normal", f"expected a normal of length 1e-9 to 1e3, got {t.normal}")
     for key, quats in (("orientation", [t.orientation]), ("orientations", t.orientations or [])):
         if any(q is not None and not any(q) for q in quats):
             raise ConfigError(source, f"trajectory.{key}", "expected non-zero quaternions (w, x, y, z)")

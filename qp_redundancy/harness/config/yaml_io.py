@@ -1,5 +1,5 @@
-"""Reading YAML documents: the number syntax everyone means, one-line errors, and a plain
-tree of values.
+"""Reading YAML documents: the number syntax everyone means, one-line errors, no key written twice,
+and a plain tree of values.
 
 A document is returned as a tree: every mapping and list its own object, even where the file
 wrote an alias (``*a``) or a merge (``<<: *a``), so that changing one value (``--set``) never
@@ -21,7 +21,27 @@ from ...errors import ConfigError
 
 
 class _Loader(yaml.SafeLoader):
-    """YAML 1.1 reads 1e-10 (no dot) as a string; here it is the number everyone means."""
+    """YAML 1.1 reads 1e-10 (no dot) as a string; here it is the number everyone means. A key
+    written twice in one mapping is an error (YAML says so; PyYAML keeps the last silently,
+    which would drop a controller or a setting without a word); keys a merge (``<<``) brings
+    may still be overridden."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                duplicate = key in seen
+            except TypeError:  # an unhashable key: the base class reports it
+                continue
+            if duplicate:
+                raise yaml.constructor.ConstructorError(
+                    "while reading a mapping", node.start_mark, f"found the key {key!r} twice", key_node.start_mark
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep)
 
 
 _Loader.add_implicit_resolver(

@@ -25,6 +25,11 @@ def _ray() -> Any:
     return ray
 
 
+def check_ray() -> None:
+    """Raise EnvironmentProblem now if Ray is not installed (before a results folder exists)."""
+    _ray()
+
+
 def _apply(worker: Worker, payload: Any) -> Any:
     """The Ray task: ``worker(payload)`` (a Ray task must be a plain function)."""
     return worker(payload)

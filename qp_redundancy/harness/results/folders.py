@@ -92,6 +92,10 @@ def _describe(path: Path) -> str:
     return f"{len(entries)} entries: {shown}"
 
 
+# The longest folder name --out may give: 255 bytes less the staging folder's affixes.
+MAX_NAME_BYTES = 200
+
+
 def check_output_folder(path: Path) -> Path:
     """Check, before any work, that results may be written to ``path``; returns it.
 
@@ -104,6 +108,9 @@ def check_output_folder(path: Path) -> Path:
     """
     path = Path(os.path.normpath(path))  # "a/../out" is "out", whether or not "a" exists
     absolute = Path(os.path.abspath(path))
+    if any(len(part.encode()) > MAX_NAME_BYTES for part in absolute.parts):
+        shown = str(path) if len(str(path)) <= 80 else f"{str(path)[:77]}..."
+        raise ResultsError(f"{shown}: a folder name longer than {MAX_NAME_BYTES} bytes (the file system allows 255)")
     cwd = Path.cwd()
     if absolute == cwd or absolute in cwd.parents:
         raise ResultsError(f"{path}: refusing to write results over the working folder or one of its parents")
@@ -124,6 +131,15 @@ def check_output_folder(path: Path) -> Path:
             break
     if parent.exists() and not os.access(parent, os.W_OK | os.X_OK):
         raise ResultsError(f"{path}: cannot write in {parent} (permission denied)")
+    # Results are staged in a sibling folder named after the target and then swapped in:
+    # leave room for that name, and try both places for real (permissions are not all a
+    # mode bit says: read-only mounts, immutable folders, quotas).
+    for place in (parent, absolute):
+        if place.is_dir():
+            try:
+                tempfile.TemporaryDirectory(dir=place, prefix=".qp-redundancy-probe-").cleanup()
+            except OSError as exc:
+                raise ResultsError(f"{path}: cannot write in {place} ({exc.strerror or exc})") from None
     return path
 
 

@@ -105,7 +105,12 @@ def distance_thresholds(config: dict[str, Any], obstacle: str) -> dict[str, floa
     out: dict[str, float] = {}
     for name, controller in (config.get("controllers") or {}).items():
         for task in (controller.get("tasks") or {}).values():
-            if task.get("type") != "obstacle_distance" or task.get("obstacle") != obstacle:
+            # A task removed with ``null`` stays in the resolved configuration as None.
+            if (
+                not isinstance(task, dict)
+                or task.get("type") != "obstacle_distance"
+                or task.get("obstacle") != obstacle
+            ):
                 continue
             if task.get("mode") == "inequality":
                 out.setdefault(f"min distance {task['min_distance'] * 100:g} cm", task["min_distance"])
@@ -237,6 +242,7 @@ def plot_joints(curves: RunCurves, out_dir: Path) -> Path:
         ax.ticklabel_format(axis="y", useOffset=False)
         if not np.isfinite(upper[i] - lower[i]):
             ax.set_title("no range: angle in rad", fontsize=8)
+            ax.set_ylabel(f"q{i + 1} (rad)")
             return
         for value, label in ((0.0, "lower limit"), (1.0, "upper limit")):
             if min(abs(value - low), abs(value - high)) < 0.1 or low <= value <= high:
