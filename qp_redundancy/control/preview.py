@@ -97,7 +97,7 @@ class PosturePlanner:
         reference: p_d(t) (m) for any t (s).
         steps: N.
         step_time: h (s).
-        speed: v_plan (rad/s), per joint.
+        speed: v_plan (rad/s), one bound for every joint or one per joint.
         reach_m: pairs farther than this at the nominal get no row.
         weights: the cost's weights.
     """
@@ -109,7 +109,7 @@ class PosturePlanner:
         reference: Callable[[float], np.ndarray],
         steps: int,
         step_time: float,
-        speed: float,
+        speed: float | np.ndarray,
         reach_m: float,
         weights: PlanWeights | None = None,
     ):
@@ -117,7 +117,7 @@ class PosturePlanner:
         self.reference = reference
         self.steps = int(steps)
         self.h = float(step_time)
-        self.speed = float(speed)
+        self.speed = np.broadcast_to(np.asarray(speed, dtype=float), (scene.nv,)).copy()
         self.reach_m = float(reach_m)
         self.weights = weights or PlanWeights()
         self.kinematics = Kinematics(scene, mink.Configuration(scene.model, q0), reach_m)
@@ -180,7 +180,7 @@ class PosturePlanner:
         steps = (nominal - np.vstack([q, nominal[:-1]])).ravel()  # qbar_k - qbar_{k-1}
         f[:n_q] += 2.0 * w.effort * (self._D.T @ steps)
         f[n_q:] = -1.0 / N
-        bound = self.h * self.speed
+        bound = np.tile(self.h * self.speed, N)
         lower, upper = self.joint_range(q)
         return QpProblem(
             P,

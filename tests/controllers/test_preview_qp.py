@@ -57,9 +57,27 @@ def test_standing_still_meets_every_row_of_the_plan_and_the_solution_keeps_range
         assert planner.failures == 0
         Q = plan.configurations
         assert np.all(Q >= scene.joint_lower - 1e-9) and np.all(Q <= scene.joint_upper + 1e-9)
-        assert np.abs(np.diff(Q, axis=0)).max() <= planner.h * planner.speed + 1e-9
+        assert np.all(np.abs(np.diff(Q, axis=0)) <= planner.h * planner.speed + 1e-9)
         np.testing.assert_array_equal(Q[0], q)
     assert close > 3  # states with a pair inside the margin (or penetrating) were exercised
+
+
+def test_the_plan_keeps_its_margin_below_each_joints_own_speed_limit() -> None:
+    """plan_speed is a fraction of velocity_limit; on a joint whose own limit is lower the
+    plan's bound shrinks in proportion, and every step of a plan keeps it."""
+    import dataclasses
+
+    limits = np.array([np.pi, np.pi, 1.5, 1.5, 1.0, 1.0, 1.0])
+    scene = dataclasses.replace(Scene.load(SCENE), velocity_limits=limits)
+    controller = PreviewQpController(DT)
+    controller.attach_trajectory(report_trajectory(1))
+    controller.reset(scene, scene.q0)
+    planner = controller.planner
+    assert planner is not None
+    expected = controller.params.plan_speed * np.minimum(1.0, limits / controller.params.velocity_limit)
+    np.testing.assert_allclose(planner.speed, expected)
+    plan = planner.replan(0.0, scene.q0)
+    assert np.all(np.abs(np.diff(plan.configurations, axis=0)) <= planner.h * expected + 1e-9)
 
 
 def test_plan_levels_are_the_linearised_clearances_capped() -> None:
@@ -190,7 +208,7 @@ def test_the_plan_is_feasible_from_outside_the_joint_range() -> None:
     for _ in range(2):  # without a plan, then from it
         plan = planner.replan(0.1, q)
         assert planner.failures == 0
-        assert np.abs(np.diff(plan.configurations, axis=0)).max() <= planner.h * planner.speed + 1e-9
+        assert np.all(np.abs(np.diff(plan.configurations, axis=0)) <= planner.h * planner.speed + 1e-9)
         lower, upper = np.minimum(scene.joint_lower, q), np.maximum(scene.joint_upper, q)
         assert np.all(plan.configurations >= lower - 1e-9) and np.all(plan.configurations <= upper + 1e-9)
 

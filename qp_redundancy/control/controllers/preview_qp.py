@@ -29,7 +29,8 @@ class PreviewQpParams(SafeQpParams):
         horizon_step_time: h (s) between them; also how often the plan is solved again
             (a multiple of the control period).
         plan_speed: v_plan (rad/s), the per-joint speed the plan may use (below
-            ``velocity_limit``, so that tracking keeps a margin).
+            ``velocity_limit``, so that tracking keeps a margin; on a joint whose own limit
+            v_j is lower, v_plan v_j / velocity_limit).
         plan_gain: k_f (1/s) of the pull towards the plan.
         plan_follow_speed: cap (rad/s) on the plan's feed-forward plus pull.
         plan_tracking_weight, plan_effort_weight, plan_trust_weight, plan_clearance_cap: the
@@ -122,8 +123,12 @@ class PreviewQpController(SafeQpController):
             trust=p.plan_trust_weight,
             clearance_cap=p.plan_clearance_cap,
         )
+        # The plan keeps the margin plan_speed leaves below velocity_limit on every joint,
+        # also where the robot's own limit of a joint is lower.
+        own = scene.velocity_limits
+        speed = p.plan_speed * (1.0 if own is None else np.minimum(1.0, own / p.velocity_limit))
         self.planner = PosturePlanner(
-            scene, q0, self._reference_at, p.horizon_steps, p.horizon_step_time, p.plan_speed, p.plan_reach, weights
+            scene, q0, self._reference_at, p.horizon_steps, p.horizon_step_time, speed, p.plan_reach, weights
         )
         for _ in range(p.plan_iterations_at_reset):
             self.planner.replan(0.0, np.asarray(q0, dtype=float))
