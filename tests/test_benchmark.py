@@ -311,3 +311,44 @@ def test_start_aware_ratio_uses_the_start_pose_bound_and_skips_a_touching_start(
     assert figures["clearance_ratio_median"] == pytest.approx(float(np.median([0.4, 0.75, 1 / 3, 2 / 3])))
     # 0.02 / 0.025, 0.03 / 0.04, 0.04 / 0.05; the touching start has none.
     assert figures["start_aware_ratio_median"] == pytest.approx(0.8)
+
+
+@pytest.mark.parametrize("name", ["<absolute>", "../escape", "a/b", ".hidden"])
+def test_a_suite_name_that_is_a_path_is_refused_and_nothing_is_written(tmp_path, capsys, monkeypatch, name) -> None:
+    name = str(tmp_path / "escape") if name == "<absolute>" else name
+    path = write_suite(tmp_path, name=name, scenes=1)
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    before = sorted(p for p in tmp_path.rglob("*"))
+    assert main(["benchmark", str(path), "--workers", "1"]) == 2  # the default output is results/<name>
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {path}: name: expected a plain name") and err.count("\n") == 1, err
+    assert sorted(p for p in tmp_path.rglob("*")) == before
+
+
+def test_a_suite_without_obstacles_runs_without_clearance_figures(tmp_path, capsys) -> None:
+    base = {**BASE, "scene": str(ROOT / "scenes" / "xarm7.xml"), "trajectory": {"leg_time": 0.2, "blend": 0.1}}
+    base["controllers"] = {"wqp": {"type": "weighted_qp"}}
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    path = tmp_path / "suite.yaml"
+    sample = {"trajectory.leg_time": {"uniform": [0.2, 0.3]}}
+    path.write_text(yaml.safe_dump({"name": "s", "base": "base.yaml", "seed": 1, "scenes": 2, "sample": sample}))
+    out = tmp_path / "out"
+    assert main(["benchmark", str(path), "--out", str(out), "--workers", "2"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    figures = summary["controllers"]["wqp"]
+    assert figures["n"] == 2 and not {"clearance_median_m", "clearance_p5_m"} & set(figures)
+    markdown = (out / "summary.md").read_text()
+    assert "| wqp | 2 |" in markdown and "clearance" not in markdown.lower()
+    assert not (out / "clearance.png").exists() and (out / "report.md").is_file()
+    rows = list(csv.DictReader((out / "benchmark.csv").open()))
+    assert [r["start_clearance_m"] for r in rows] == ["", ""] and "min_clearance_m" not in rows[0]
+    assert main(["report", str(out)]) == 0
+    # The feasibility ceiling is a clearance from obstacles: refused before any scene runs.
+    path.write_text(yaml.safe_dump({"name": "s", "base": "base.yaml", "scenes": 1, "feasibility": True}))
+    capsys.readouterr()
+    assert main(["benchmark", str(path), "--out", str(tmp_path / "ceiling"), "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {path}: feasibility: ") and err.count("\n") == 1, err
+    assert not (tmp_path / "ceiling").exists()

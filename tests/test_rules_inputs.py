@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 
 from qp_redundancy.cli import main
 from qp_redundancy.errors import ConfigError, InputError
@@ -270,6 +271,8 @@ def _box_scene(text: str) -> str:
         "dynamic_dt",
         "empty_controllers",
         "braces_empty",
+        "preview_horizon_huge",
+        "posture_map_huge",
     ],
 )
 def test_input_that_would_fail_later_is_refused_now(tmp_path, capsys, case) -> None:
@@ -312,9 +315,82 @@ def test_input_that_would_fail_later_is_refused_now(tmp_path, capsys, case) -> N
         "dynamic_dt": (quick_config(simulation="dynamic"), ["dt=0.0103"]),
         "empty_controllers": (quick_config(controllers={}), []),
         "braces_empty": (quick_config(), ["controllers.{}={type: pseudoinverse}"]),
+        # A plan of 10^5 instants would need terabytes; a map of 5000 points half a minute.
+        "preview_horizon_huge": (quick_config(controllers={"p": {"type": "preview_qp", "horizon_steps": 100000}}), []),
+        "posture_map_huge": (quick_config(controllers={"s": {"type": "safe_qp", "posture_map_points": 5000}}), []),
     }
     config, sets = configs[case]
     refused(capsys, tmp_path, config, sets)
+
+
+def refused_batch(capsys, tmp_path, command: str, body: dict) -> str:
+    """Run a sweep or a benchmark suite over the quick base; assert one error line naming
+    the file, exit 2 and nothing written."""
+    write_config(tmp_path, quick_config(), "base.yaml")
+    head = {"name": "b", "base": "base.yaml"}
+    head |= {"grid": {"controllers.pinv.k1": [100]}} if command == "sweep" else {"seed": 1, "scenes": 1}
+    path = tmp_path / f"{command}.yaml"
+    path.write_text(yaml.safe_dump({**head, **body}, sort_keys=False))  # a tied key follows its base
+    out = tmp_path / "out"
+    code, err = run([command, str(path), "--out", str(out), "--workers", "1"], capsys)
+    assert code == 2, err
+    assert err.startswith(f"error: {path}") and err.count("\n") == 1 and len(err) < 1000, err
+    assert not out.exists()
+    return err
+
+
+@pytest.mark.parametrize("command", ["sweep", "benchmark"])
+@pytest.mark.parametrize("value", [["periods", 1], "periods=1", 3])
+def test_a_set_that_is_not_a_mapping_is_refused(tmp_path, capsys, command, value) -> None:
+    err = refused_batch(capsys, tmp_path, command, {"set": value})
+    assert ": set: expected a mapping of KEY.PATH: value" in err
+
+
+RED_POS = "obstacles.obstacle_red.pos"
+
+
+@pytest.mark.parametrize(
+    "sample, key",
+    [
+        ({"trajectory.leg_time": {"uniform": [float("nan"), 0.3]}}, "trajectory.leg_time"),
+        ({"trajectory.leg_time": {"uniform": [0.2, float("inf")]}}, "trajectory.leg_time"),
+        ({"trajectory.leg_time": {"uniform": [-1e308, 1e308]}}, "trajectory.leg_time"),  # hi - lo overflows
+        ({RED_POS: {"uniform": [[0.3, 0.2, 0.4], [0.3, 0.2, float("nan")]]}}, RED_POS),
+        ({"trajectory.leg_time": {"normal": [0.3, float("inf")]}}, "trajectory.leg_time"),
+        ({RED_POS: {"normal": [[1e308] * 3, [1e308] * 3]}}, RED_POS),  # draws +inf
+        (
+            {
+                "controllers.pinv.criterion": {"choice": ["midpoint", "obstacle"]},
+                "trajectory.leg_time": {"tied": "controllers.pinv.criterion"},
+            },
+            "trajectory.leg_time.tied",
+        ),
+        (
+            {
+                RED_POS: {"uniform": [[0.25, 0.12, 0.4], [0.4, 0.3, 0.4]]},
+                "obstacles.obstacle_green.pos": {"tied": RED_POS, "scale": [1, -1]},
+            },
+            "obstacles.obstacle_green.pos.scale",
+        ),
+        (
+            {
+                "trajectory.leg_time": {"uniform": [0.2, 0.3]},
+                "trajectory.blend": {"tied": "trajectory.leg_time", "offset": [0.1, 0.1]},
+            },
+            "trajectory.blend.offset",
+        ),
+        (
+            {
+                "trajectory.leg_time": {"uniform": [0.2, 0.3]},
+                "trajectory.blend": {"tied": "trajectory.leg_time", "scale": float("nan")},
+            },
+            "trajectory.blend.scale",
+        ),
+    ],
+)
+def test_a_distribution_that_cannot_be_drawn_is_refused_when_the_suite_is_read(tmp_path, capsys, sample, key) -> None:
+    err = refused_batch(capsys, tmp_path, "benchmark", {"sample": sample})
+    assert f": sample.{key}: " in err  # no numpy warning either: the one line is all of stderr
 
 
 def test_the_osqp_backend_never_raises_on_non_finite_data() -> None:

@@ -157,3 +157,50 @@ def test_sweep_on_the_ray_engine_gives_the_local_metrics(tmp_path) -> None:
         }
 
     assert comparable(on_ray.metrics) == comparable(local.metrics)
+
+
+def test_a_sweep_without_obstacles_writes_every_file_without_clearance(tmp_path, capsys) -> None:
+    base = {**BASE, "scene": str(ROOT / "scenes" / "xarm7.xml"), "trajectory": {"leg_time": 0.2, "blend": 0.1}}
+    base["controllers"] = {"qp": {"type": "weighted_qp"}}
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    studies = {
+        "line": {"grid": {"controllers.qp.damping": [1e-4, 1e-3]}},
+        "map": {"grid": {"controllers.qp.damping": [1e-4, 1e-3], "controllers.qp.velocity_limit": [2, 3]}},
+    }
+    path = tmp_path / "sweep.yaml"
+    path.write_text(yaml.safe_dump({"name": "s", "base": "base.yaml", "studies": studies}))
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "2"]) == 0
+    markdown = (out / "sweep.md").read_text()
+    assert "| 1 | 0.0001 | qp |" in markdown and "clr" not in markdown  # no clearance column
+    assert (out / "sweep_line.png").is_file() and (out / "sweep_map.png").is_file()  # line plot, heat map
+    assert "## Environment" in (out / "report.md").read_text()
+    rows = list(csv.DictReader((out / "sweep.csv").open()))
+    assert len(rows) == 6 and "min_clearance_m" not in rows[0]
+    assert main(["report", str(out)]) == 0
+
+
+def test_a_sweep_or_benchmark_into_another_commands_folder_keeps_it_whole_in_previous(tmp_path, capsys) -> None:
+    from qp_redundancy.harness.results.folders import PREVIOUS
+
+    out = tmp_path / "out"
+    run_config = tmp_path / "run.yaml"
+    run_config.write_text(yaml.safe_dump({**BASE, "trajectory": {"leg_time": 0.2, "blend": 0.1}}))
+    assert main(["run", str(run_config), "--out", str(out), "--quiet"]) == 0
+    run_files = sorted(p.name for p in out.iterdir())
+    path = write_sweep(tmp_path, {"grid": {"controllers.*.k1": [100]}})
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 0
+    assert sorted(p.name for p in (out / PREVIOUS).iterdir()) == run_files  # the run, whole
+    assert not (out / "metrics.json").exists() and (out / "sweep.json").is_file()
+    assert (out / "report.md").read_text().startswith("# Sweep s")
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 0  # its own folder: the cache
+    assert "1 reused from the cache" in capsys.readouterr().out
+    assert (out / PREVIOUS / "metrics.json").is_file()
+    suite = tmp_path / "suite.yaml"
+    suite.write_text(yaml.safe_dump({"name": "b", "base": "base.yaml", "seed": 1, "scenes": 1}))
+    assert main(["benchmark", str(suite), "--out", str(out), "--workers", "1"]) == 0
+    assert (out / PREVIOUS / "sweep.json").is_file() and (out / PREVIOUS / "points").is_dir()
+    assert not (out / PREVIOUS / PREVIOUS).exists()  # only the results before are kept
+    assert not (out / "sweep.json").exists() and (out / "benchmark.json").is_file()
+    assert (out / "report.md").read_text().startswith("# Benchmark b")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["base.yaml", "out", "run.yaml", "suite.yaml", "sweep.yaml"]

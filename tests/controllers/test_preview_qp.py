@@ -123,6 +123,23 @@ def test_horizon_step_must_be_a_multiple_of_the_period() -> None:
     assert error.value.key == "horizon_step_time"
 
 
+def test_the_horizon_and_the_map_size_are_bounded() -> None:
+    """A plan of N instants costs about N^3 per replanning and the map one optimisation per
+    point at reset: beyond the bounds a ConfigError naming the key, at the bounds accepted."""
+    from qp_redundancy.control.controllers.preview_qp import MAX_HORIZON_STEPS
+    from qp_redundancy.control.controllers.safe_qp_params import MAX_POSTURE_MAP_POINTS
+
+    for controller, key, bound in (
+        (PreviewQpController, "horizon_steps", MAX_HORIZON_STEPS),
+        (SafeQpController, "posture_map_points", MAX_POSTURE_MAP_POINTS),
+    ):
+        assert getattr(controller(DT, **{key: bound}).params, key) == bound
+        for value in (bound + 1, 10**8):
+            with pytest.raises(ConfigError) as error:
+                controller(DT, **{key: value})
+            assert error.value.key == key and f"<= {bound}" in error.value.expected
+
+
 def _independent_cost(
     scene: Scene, planner: PosturePlanner, time: float, q: np.ndarray, nominal: np.ndarray, x: np.ndarray
 ) -> float:

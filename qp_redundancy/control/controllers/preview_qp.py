@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Annotated
 import numpy as np
 
 from ...errors import ConfigError
-from ..params import Ge, Gt, join
+from ..params import Ge, Gt, Le, join
 from ..preview import PlanWeights, PosturePlanner
 from .base import register_controller
 from .safe_qp import SafeQpController, capped
@@ -20,12 +20,19 @@ if TYPE_CHECKING:
     from ..state import Reference, State
 
 
+# The plan's QP is dense in (nv + 1) N variables with a row per pair and instant: on the xArm
+# (7 joints) one replanning at N = 100 takes about 0.5 s on a 2-core machine and 250 MB, ten
+# times the default replanning period already, and the cost grows about as N^3 (N = 200:
+# about 5 s and 0.6 GB; N = 100000 would need terabytes).
+MAX_HORIZON_STEPS = 100
+
+
 @dataclass
 class PreviewQpParams(SafeQpParams):
     """Parameters of ``preview_qp``: those of ``safe_qp`` and the plan's.
 
     Attributes:
-        horizon_steps: N, the plan's instants.
+        horizon_steps: N, the plan's instants (at most :data:`MAX_HORIZON_STEPS`).
         horizon_step_time: h (s) between them; also how often the plan is solved again
             (a multiple of the control period).
         plan_speed: v_plan (rad/s), the per-joint speed the plan may use (below
@@ -40,7 +47,7 @@ class PreviewQpParams(SafeQpParams):
             replanning, start from the previous plan).
     """
 
-    horizon_steps: Annotated[int, Ge(1)] = 10
+    horizon_steps: Annotated[int, Ge(1), Le(MAX_HORIZON_STEPS)] = 10
     horizon_step_time: Annotated[float, Gt(0.0)] = 0.05
     plan_speed: Annotated[float, Gt(0.0)] = 2.0
     plan_gain: Annotated[float, Ge(0.0)] = 0.0

@@ -11,6 +11,11 @@ from ..params import Ge, Gt, Le, join
 
 # k dt may exceed 1 by rounding only.
 _RATE_TOLERANCE = 1e-12
+# The posture map is built at reset by one local clearance maximisation per point, about
+# 7 ms each on the xArm on a 2-core machine: 1000 points take 7 s before the first tick (and
+# are under a millimetre apart on a line of tens of centimetres, finer than the pull can
+# follow); 10^8 points would take a week.
+MAX_POSTURE_MAP_POINTS = 1000
 
 
 @dataclass
@@ -51,7 +56,8 @@ class SafeQpParams:
         posture_map_speed: cap v_m (rad/s) on the Euclidean norm |k_m (q_m - q) + q_m'| over
             all joints, so that a jump of the table never becomes a jump of the command (the
             joint-speed box, not this cap, bounds each joint).
-        posture_map_points: points of the table along PA-PB.
+        posture_map_points: points of the table along PA-PB (at most
+            :data:`MAX_POSTURE_MAP_POINTS`).
         posture_map_smoothness: weight (m/rad^2) anchoring each table entry to its
             neighbour's configuration (the clearance maximum is often a plateau).
         posture_map_lookahead: T, how far ahead (s) along the reference the target is read:
@@ -78,7 +84,7 @@ class SafeQpParams:
     posture_map_gain: Annotated[float, Ge(0.0)] = 10.0
     posture_map_feedforward: bool = False
     posture_map_speed: Annotated[float, Gt(0.0)] = 6.0
-    posture_map_points: Annotated[int, Ge(3)] = 15
+    posture_map_points: Annotated[int, Ge(3), Le(MAX_POSTURE_MAP_POINTS)] = 15
     posture_map_lookahead: Annotated[float, Ge(0.0)] = 0.1
     posture_map_smoothness: Annotated[float, Ge(0.0)] = 0.01
     preview: bool = True

@@ -19,7 +19,9 @@ from ..._version import __version__
 from ...errors import ConfigError
 from ..config import Experiment, apply_overrides, experiment_from_dict, set_path
 from ..config.batch import read_batch_file
+from ..results.folders import check_plain_name
 from ..runner import build_scene
+from ..sweep.definition import fixed_settings
 from .feasibility import clearance
 from .sampling import Distribution, draw, parse_distributions
 
@@ -42,7 +44,8 @@ class FeasibilitySettings:
 @dataclass
 class BenchmarkScene:
     """One accepted scene: its candidate index, sampled values, the ``--set`` strings that
-    reproduce it from the base, the validated experiment and the start clearance (m)."""
+    reproduce it from the base, the validated experiment and the start clearance (m; +inf
+    in a scene without obstacles)."""
 
     index: int
     values: dict[str, Any]
@@ -159,13 +162,14 @@ def load_suite(path: str | Path, overrides: list[str] | None = None) -> Suite:
     path = Path(path)
     source = str(path)
     raw, base_path, base_raw = read_batch_file(path, SUITE_KEYS, "base, seed, scenes and sample")
-    fixed = [set_string(str(k), v) for k, v in (raw.get("set") or {}).items()] + list(overrides or [])
+    settings = fixed_settings(raw, source)
+    fixed = [set_string(str(k), v) for k, v in settings.items()] + list(overrides or [])
     apply_overrides(base_raw, fixed, source)
     reject = raw.get("reject") or []
     if not isinstance(reject, list) or any(r not in REJECT_KINDS for r in reject):
         raise ConfigError(source, "reject", f"expected a list of {', '.join(REJECT_KINDS)}, got {reject!r}")
     suite = Suite(
-        name=str(raw.get("name") or path.stem),
+        name=check_plain_name(raw.get("name") or path.stem, source, "name"),
         source=source,
         definition=raw,
         base_path=base_path,
@@ -178,7 +182,7 @@ def load_suite(path: str | Path, overrides: list[str] | None = None) -> Suite:
     if suite.feasibility is not None and _path_type(base_raw) != "line":
         raise ConfigError(source, "feasibility", "the feasibility ceiling is computed for line paths only")
     wanted = _int(raw, "scenes", None, source, 1)
-    set_start = any(k == "trajectory.start" for k in [*(raw.get("set") or {}), *suite.sampled_keys])
+    set_start = any(k == "trajectory.start" for k in [*settings, *suite.sampled_keys])
     index = 0
     while len(suite.scenes) < wanted:
         if index >= MAX_DRAWS_PER_SCENE * wanted:
@@ -195,7 +199,7 @@ def load_suite(path: str | Path, overrides: list[str] | None = None) -> Suite:
 
 
 def _candidate(suite: Suite, fixed: list[str], index: int, set_start: bool) -> BenchmarkScene | None:
-    values = draw(suite.distributions, suite.seed, index)
+    values = draw(suite.distributions, suite.seed, index, suite.source)
     config = copy.deepcopy(suite.base_raw)
     label = f"{suite.source} [scene {index}]"
     for key, value in values.items():
@@ -204,6 +208,12 @@ def _candidate(suite: Suite, fixed: list[str], index: int, set_start: bool) -> B
     experiment = experiment_from_dict(config, label, suite.base_path.parent, check_start=False)
     scene = build_scene(experiment)
     obstacles = list(scene.obstacle_ids.values())
+    if suite.feasibility is not None and not obstacles:
+        raise ConfigError(
+            suite.source,
+            "feasibility",
+            f"expected false: the feasibility ceiling is a clearance from obstacles and scene {index} has none",
+        )
     start_clearance = (
         clearance(scene.model, [int(g) for g in scene.arm_geom_ids], obstacles, scene.q0) if obstacles else float("inf")
     )

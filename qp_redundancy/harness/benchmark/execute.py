@@ -14,6 +14,7 @@ import numpy as np
 from .. import runner
 from ..config import Experiment
 from ..engine import Job, JobOutcome, run_jobs
+from ..results.folders import open_results_folder
 from .definition import FeasibilitySettings, Suite
 from .feasibility import clearance_ceiling
 
@@ -109,7 +110,11 @@ def run_benchmark(
     progress: Callable[[int, int, BenchmarkOutcome], None] | None = None,
 ) -> BenchmarkOutcome:
     """Run every scene not cached in ``out_dir``/scenes (all with ``force``) on ``engine``
-    (see :func:`~qp_redundancy.harness.engine.run_jobs`)."""
+    (see :func:`~qp_redundancy.harness.engine.run_jobs`). ``out_dir`` is opened as a
+    benchmark's results folder first
+    (:func:`~qp_redundancy.harness.results.folders.open_results_folder`: the results of a
+    run or a sweep there go to ``previous/``)."""
+    open_results_folder(out_dir, "benchmark")
     outcome = BenchmarkOutcome(suite, engine=engine)
 
     def report(jobs: JobOutcome, total: int) -> None:

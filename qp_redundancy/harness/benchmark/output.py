@@ -30,7 +30,8 @@ def _pct(rate: float) -> str:
 
 
 def summary_table(summary: dict[str, Any]) -> str:
-    """The main table: a row per controller."""
+    """The main table: a row per controller (the clearance column only with obstacles)."""
+    clearance = any("clearance_median_m" in c for c in summary["controllers"].values())
     header = [
         "controller",
         "n",
@@ -40,7 +41,7 @@ def summary_table(summary: dict[str, Any]) -> str:
         "tracking lost",
         "limit/speed",
         "solver fail.",
-        "clearance median / p5 (cm)",
+        *(["clearance median / p5 (cm)"] if clearance else []),
         "error median / p95 (mm)",
         "tick median (us)",
     ]
@@ -56,7 +57,15 @@ def summary_table(summary: dict[str, Any]) -> str:
             _pct(c["tracking_failure_rate"]),
             _pct(c["limit_violation_rate"]),
             _pct(c["solver_failure_rate"]),
-            f"{c['clearance_median_m'] * 1e2:.2f} / {c['clearance_p5_m'] * 1e2:.2f}",
+            *(
+                [
+                    f"{c['clearance_median_m'] * 1e2:.2f} / {c['clearance_p5_m'] * 1e2:.2f}"
+                    if "clearance_median_m" in c
+                    else "-"
+                ]
+                if clearance
+                else []
+            ),
             f"{c['error_median_m'] * 1e3:.3f} / {c['error_p95_m'] * 1e3:.2f}",
             f"{c['tick_median_us']:.0f}",
         ]
@@ -94,19 +103,29 @@ def feasible_table(feasible: dict[str, Any]) -> str:
 
 
 def worst_lines(outcome: BenchmarkOutcome, rows: list[dict[str, Any]]) -> list[str]:
-    """Per controller, its ten worst scenes: failures first, then by smallest clearance."""
+    """Per controller, its ten worst scenes: failures first, then by smallest clearance (by
+    largest error in scenes without obstacles)."""
     parts: list[str] = []
     for name in dict.fromkeys(r["controller"] for r in rows if r["status"] == "ok"):
         mine = sorted(
             (r for r in rows if r["controller"] == name and r["status"] == "ok"),
-            key=lambda r: (bool(r["success"]), r["min_clearance_m"]),
+            key=lambda r: (
+                bool(r["success"]),
+                "min_clearance_m" not in r,
+                r.get("min_clearance_m", -r["ee_error_max_m"]),
+            ),
         )[:WORST_SHOWN]
         parts += [f"### {name}", ""]
         for r in mine:
             kinds = [k for k in ("collision", "tracking_lost", "joint_limit", "joint_speed", "solver_failure") if r[k]]
+            clearance = (
+                f"clearance {r['min_clearance_m'] * 1e2:.2f} cm (ceiling {r['ceiling_m'] * 1e2:.2f} cm), "
+                if "min_clearance_m" in r
+                else ""
+            )
             parts.append(
-                f"- scene {r['scene']}: {', '.join(kinds) or 'success'}; clearance {r['min_clearance_m'] * 1e2:.2f} cm "
-                f"(ceiling {r['ceiling_m'] * 1e2:.2f} cm), error {r['ee_error_max_m'] * 1e3:.2f} mm"
+                f"- scene {r['scene']}: {', '.join(kinds) or 'success'}; {clearance}"
+                f"error {r['ee_error_max_m'] * 1e3:.2f} mm"
             )
             parts += ["", f"  `{command_line(outcome, r)}`", ""]
     return parts
@@ -147,21 +166,17 @@ def summary_markdown(outcome: BenchmarkOutcome, rows: list[dict[str, Any]], summ
             feasible_table(summary["feasible"]),
             "",
         ]
-    parts += [
-        "## Success by start clearance",
-        "",
-        split_table(split_by(rows, "start_clearance_m", START_BINS_M), START_BINS_M),
-        "",
-        "## Worst scenes",
-        "",
-        *worst_lines(outcome, rows),
-    ]
+    by_start = split_by(rows, "start_clearance_m", START_BINS_M)  # empty without obstacles
+    if by_start:
+        parts += ["## Success by start clearance", "", split_table(by_start, START_BINS_M), ""]
+    parts += ["## Worst scenes", "", *worst_lines(outcome, rows)]
     return "\n".join(parts)
 
 
 def plot_benchmark(rows: list[dict[str, Any]], out_dir: Path) -> list[Path]:
     """success_vs_ceiling.png (success rate per ceiling bin) and clearance.png (the
-    distribution of each controller's smallest clearance)."""
+    distribution of each controller's smallest clearance), each where there is something to
+    draw: a ceiling, obstacles."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -191,8 +206,12 @@ def plot_benchmark(rows: list[dict[str, Any]], out_dir: Path) -> list[Path]:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
         paths.append(save_figure(fig, out_dir / "success_vs_ceiling.png"))
+    if not any("min_clearance_m" in r for r in ok):
+        return paths
     fig, ax = plt.subplots(figsize=(8, 4))
-    ax.boxplot([[r["min_clearance_m"] * 1e2 for r in ok if r["controller"] == n] for n in names])
+    ax.boxplot(
+        [[r["min_clearance_m"] * 1e2 for r in ok if r["controller"] == n and "min_clearance_m" in r] for n in names]
+    )
     ax.set_xticks(range(1, len(names) + 1), names)
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set_ylabel("smallest clearance (cm)")

@@ -50,7 +50,8 @@ def scene_rows(outcome: BenchmarkOutcome) -> list[dict[str, Any]]:
         base: dict[str, Any] = {"scene": scene.index, "hash": scene.key}
         base.update({k: json.dumps(v) if isinstance(v, list) else v for k, v in scene.values.items()})
         base["overrides"] = json.dumps(scene.overrides)
-        base["start_clearance_m"] = scene.start_clearance_m
+        # None (an empty cell, left out of the splits) in a scene without obstacles.
+        base["start_clearance_m"] = scene.start_clearance_m if math.isfinite(scene.start_clearance_m) else None
         for column in ("ceiling_m", "ceiling_line_m"):
             value = ceiling.get(column, math.nan) if ceiling else math.nan
             base[column] = -math.inf if value is None else value  # None: a point no configuration reaches
@@ -76,17 +77,18 @@ def _rate(rows: list[dict[str, Any]], column: str) -> float:
 
 def summarise(outcome: BenchmarkOutcome, rows: list[dict[str, Any]]) -> dict[str, Any]:
     """summary.json: per controller n, success rate with its 95 % Wilson interval, the rate
-    of each failure kind, clearance median and 5th percentile, error median and 95th
-    percentile, median of the per-scene median tick times."""
+    of each failure kind, clearance median and 5th percentile (over the scenes with
+    obstacles; absent without any), error median and 95th percentile, median of the
+    per-scene median tick times."""
     suite = outcome.suite
     controllers: dict[str, Any] = {}
     for name in dict.fromkeys(r["controller"] for r in rows if r["status"] == "ok"):
         mine = [r for r in rows if r["controller"] == name and r["status"] == "ok"]
         successes = sum(bool(r["success"]) for r in mine)
-        clearance = np.array([r["min_clearance_m"] for r in mine])
+        clearance = np.array([r["min_clearance_m"] for r in mine if "min_clearance_m" in r])
         error = np.array([r["ee_error_max_m"] for r in mine])
         low, high = wilson_interval(successes, len(mine))
-        controllers[name] = {
+        figures: dict[str, Any] = {
             "n": len(mine),
             "success_rate": successes / len(mine),
             "success_ci95": [low, high],
@@ -94,12 +96,14 @@ def summarise(outcome: BenchmarkOutcome, rows: list[dict[str, Any]]) -> dict[str
             "tracking_failure_rate": _rate(mine, "tracking_lost"),
             "limit_violation_rate": float(np.mean([bool(r["joint_limit"] or r["joint_speed"]) for r in mine])),
             "solver_failure_rate": _rate(mine, "solver_failure"),
-            "clearance_median_m": float(np.median(clearance)),
-            "clearance_p5_m": float(np.percentile(clearance, 5)),
-            "error_median_m": float(np.median(error)),
-            "error_p95_m": float(np.percentile(error, 95)),
-            "tick_median_us": float(np.median([r["tick_time_median_us"] for r in mine])),
         }
+        if clearance.size:
+            figures["clearance_median_m"] = float(np.median(clearance))
+            figures["clearance_p5_m"] = float(np.percentile(clearance, 5))
+        figures["error_median_m"] = float(np.median(error))
+        figures["error_p95_m"] = float(np.percentile(error, 95))
+        figures["tick_median_us"] = float(np.median([r["tick_time_median_us"] for r in mine]))
+        controllers[name] = figures
     return {
         "name": suite.name,
         "seed": suite.seed,

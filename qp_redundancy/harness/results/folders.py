@@ -139,10 +139,35 @@ def apply_umask(path: Path, folder: bool) -> None:
     os.chmod(path, (0o777 if folder else 0o666) & ~umask())
 
 
-def open_results_folder(path: Path) -> Path:
+# The entries that tell which command wrote a results folder, in the order looked for.
+_KIND_ENTRIES = (
+    ("run", ("metrics.json",)),
+    ("benchmark", ("benchmark.json", "scenes")),
+    ("sweep", ("sweep.json", "points")),
+)
+
+
+def results_kind(path: Path) -> str | None:
+    """Which command wrote the results folder ``path``: ``"run"``, ``"sweep"`` or
+    ``"benchmark"`` (None: nothing in it says, e.g. only the marker)."""
+    for kind, entries in _KIND_ENTRIES:
+        if any((Path(path) / entry).exists() for entry in entries):
+            return kind
+    return None
+
+
+def open_results_folder(path: Path, kind: str | None = None) -> Path:
     """Create (or reuse) a results folder written into in place, e.g. a sweep's: the checks
-    of :func:`check_output_folder`, then the folder and its marker."""
+    of :func:`check_output_folder`, then the folder and its marker.
+
+    With ``kind`` (``"sweep"`` or ``"benchmark"``), a results folder another command wrote
+    (a run's, say) is replaced as :func:`commit_folder` replaces one: its content, whole,
+    goes to ``previous/`` (the one before it dropped), so the folder never mixes the files
+    of two commands. A folder of the same kind is reused, its cache with it.
+    """
     path = check_output_folder(path)
+    if kind is not None and path.is_dir() and results_kind(path) not in (None, kind):
+        commit_folder(path, lambda staging: None)
     path.mkdir(parents=True, exist_ok=True)
     (path / MARKER).touch()
     return path

@@ -88,6 +88,21 @@ def config_hash(experiment: Experiment) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def fixed_settings(raw: dict[str, Any], source: str) -> dict[str, Any]:
+    """The ``set`` of a sweep or suite file: dotted keys and the values applied to the base
+    first (empty when the file has none).
+
+    Raises:
+        ConfigError: ``set`` is not a mapping (a list, a string, a number).
+    """
+    settings = raw.get("set")
+    if settings is None:
+        return {}
+    if not isinstance(settings, dict):
+        raise ConfigError(source, "set", f"expected a mapping of KEY.PATH: value, got {settings!r}")
+    return settings
+
+
 def _expand_study(name: str, body: Any, source: str) -> Study:
     where = f"studies.{name}" if name else ""
     if not isinstance(body, dict) or not body:
@@ -140,7 +155,7 @@ def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
     path = Path(path)
     source = str(path)
     raw, base_path, base_raw = read_batch_file(path, SWEEP_KEYS, "base and studies (or grid / zip / points)")
-    for key, value in (raw.get("set") or {}).items():
+    for key, value in fixed_settings(raw, source).items():
         set_path(base_raw, str(key), value, source)
     apply_overrides(base_raw, overrides or [], source)
     if "studies" in raw:

@@ -11,6 +11,7 @@ from typing import Any
 from .. import runner
 from ..config import Experiment
 from ..engine import Job, JobOutcome, run_jobs
+from ..results.folders import open_results_folder
 from .definition import Sweep
 
 
@@ -45,7 +46,10 @@ def run_sweep(
 ) -> SweepOutcome:
     """Run every point not already cached in ``out_dir``/points (unless ``force``) on
     ``engine`` (see :func:`~qp_redundancy.harness.engine.run_jobs`); each finished point is
-    cached at once, so an interrupted sweep resumes."""
+    cached at once, so an interrupted sweep resumes. ``out_dir`` is opened as a sweep's
+    results folder first (:func:`~qp_redundancy.harness.results.folders.open_results_folder`:
+    the results of a run or a benchmark there go to ``previous/``)."""
+    open_results_folder(out_dir, "sweep")
     outcome = SweepOutcome(sweep)
 
     def report(jobs: JobOutcome, total: int) -> None:

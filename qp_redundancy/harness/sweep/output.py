@@ -12,7 +12,7 @@ from ..results.files import json_text, write_atomic
 from ..results.provenance import provenance
 from ..results.report import write_report
 from .execute import SweepOutcome
-from .plots import plot_studies
+from .plots import plot_studies, without_clearance
 
 TABLE_METRICS = [
     ("ee_error_max_m", "EE err max (mm)", 1e3, "{:.3f}"),
@@ -55,6 +55,12 @@ def sweep_rows(outcome: SweepOutcome) -> list[dict[str, Any]]:
     return rows
 
 
+def table_metrics(rows: list[dict[str, Any]]) -> list[tuple[str, str, float, str]]:
+    """The columns of :data:`TABLE_METRICS` for ``rows``: the clearance only with obstacles."""
+    absent = {"min_clearance_m"} if without_clearance(rows) else set()
+    return [column for column in TABLE_METRICS if column[0] not in absent]
+
+
 def rows_csv(rows: list[dict[str, Any]]) -> str:
     columns: list[str] = []
     for row in rows:
@@ -76,18 +82,19 @@ def rows_markdown(outcome: SweepOutcome, rows: list[dict[str, Any]]) -> str:
         f"{len(sweep.points)} points, {outcome.cached} reused from the cache, {len(outcome.errors)} failed.",
         "",
     ]
+    shown = table_metrics(rows)
     for study in sweep.studies:
         keys = [k for axis in study.axes for k in axis] or sorted({k for p in study.points for k in p})
-        header = ["point", *keys, "controller", *[label for _, label, _, _ in TABLE_METRICS]]
+        header = ["point", *keys, "controller", *[label for _, label, _, _ in shown]]
         lines = [f"## {study.name}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         for row in (r for r in rows if r["study"] == study.name):
             cells = [str(row["point"]), *[row.get(k, "") for k in keys], row["controller"] or row["status"]]
             if row["status"] != "ok":
-                cells += [row["error"][:80] or row["status"]] + [""] * (len(TABLE_METRICS) - 1)
+                cells += [row["error"][:80] or row["status"]] + [""] * (len(shown) - 1)
             else:
                 cells += [
                     "n/a" if row.get(m) is None else fmt.format(row[m] * scale if scale != 1 else row[m])
-                    for m, _, scale, fmt in TABLE_METRICS
+                    for m, _, scale, fmt in shown
                 ]
             lines.append("| " + " | ".join(cells) + " |")
         parts += lines + [""]

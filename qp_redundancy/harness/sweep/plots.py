@@ -38,6 +38,20 @@ SHOWN = [
     ("min_clearance_m", "smallest clearance (cm)", 1e2, "{:.2f}"),
     ("periods_completed", "periods completed", 1, "{:.0f}"),
 ]
+Shown = list[tuple[str, str, float, str]]
+
+
+def without_clearance(rows: list[dict[str, Any]]) -> bool:
+    """Whether rows ran and none of them has a clearance: the scene has no obstacles, so
+    the clearance figures, columns and plots are left out."""
+    ran = [row for row in rows if row.get("status") == "ok"]
+    return bool(ran) and not any("min_clearance_m" in row for row in ran)
+
+
+def shown_metrics(rows: list[dict[str, Any]]) -> Shown:
+    """The figures plotted for ``rows``: those of :data:`SHOWN`, the clearance only with
+    obstacles."""
+    return [m for m in SHOWN if not (m[0] == "min_clearance_m" and without_clearance(rows))]
 
 
 def words(key: str) -> str:
@@ -53,16 +67,18 @@ def words(key: str) -> str:
     return text
 
 
-def _heat_maps(fig: Any, axes: Any, ok: list[dict[str, Any]], kx: str, ky: str, controllers: list[str]) -> None:
+def _heat_maps(
+    fig: Any, axes: Any, ok: list[dict[str, Any]], kx: str, ky: str, controllers: list[str], shown: Shown
+) -> None:
     xs = list(dict.fromkeys(r.get(kx, "") for r in ok))
     ys = list(dict.fromkeys(r.get(ky, "") for r in ok))
-    for j, (metric, label, scale, fmt) in enumerate(SHOWN[:2]):
+    for j, (metric, label, scale, fmt) in enumerate(shown[:2]):
         grids = {}
         for name in controllers:
             grid = np.full((len(ys), len(xs)), np.nan)
             for r in ok:
                 if r["controller"] == name:
-                    grid[ys.index(r.get(ky, "")), xs.index(r.get(kx, ""))] = r[metric] * scale
+                    grid[ys.index(r.get(ky, "")), xs.index(r.get(kx, ""))] = r.get(metric, np.nan) * scale
             grids[name] = grid
         values = np.concatenate([g[np.isfinite(g)] for g in grids.values()])
         # Zero to the largest value (or the most negative to it): a 0.1 mm spread on a scale
@@ -92,15 +108,15 @@ def _heat_maps(fig: Any, axes: Any, ok: list[dict[str, Any]], kx: str, ky: str, 
             fig.colorbar(image, ax=ax, label=label)
 
 
-def _lines(axes: Any, ok: list[dict[str, Any]], axis: list[str], controllers: list[str]) -> None:
+def _lines(axes: Any, ok: list[dict[str, Any]], axis: list[str], controllers: list[str], shown: Shown) -> None:
     labels = list(dict.fromkeys(",".join(r[k] for k in axis) for r in ok))
     style = styles(controllers)
     for name in controllers:
         mine = {",".join(r[k] for k in axis): r for r in ok if r["controller"] == name}
-        for ax, (metric, label, scale, _) in zip(axes[:, 0], SHOWN):
+        for ax, (metric, label, scale, _) in zip(axes[:, 0], shown):
             ax.plot(
                 range(len(labels)),
-                [mine[lab][metric] * scale if lab in mine else np.nan for lab in labels],
+                [mine[lab].get(metric, np.nan) * scale if lab in mine else np.nan for lab in labels],
                 marker="o",
                 label=name,
                 **style[name],
@@ -108,12 +124,17 @@ def _lines(axes: Any, ok: list[dict[str, Any]], axis: list[str], controllers: li
             ax.set_ylabel(label)
             ax.grid(alpha=0.3)
     # The thresholds of the task (periods_completed counts the periods before either is crossed).
-    axes[0, 0].axhline(ERROR_THRESHOLD_M * 1e3, color="C3", ls=(0, (2, 2)), lw=1.0, label="1 mm: tracking lost")
-    axes[1, 0].axhline(0.0, color="k", lw=1.0, label="0: contact")
+    metrics = [metric for metric, _, _, _ in shown]
+    error_ax = axes[metrics.index("ee_error_max_m"), 0]
+    error_ax.axhline(ERROR_THRESHOLD_M * 1e3, color="C3", ls=(0, (2, 2)), lw=1.0, label="1 mm: tracking lost")
+    thresholds = [error_ax]
+    if "min_clearance_m" in metrics:
+        thresholds.append(axes[metrics.index("min_clearance_m"), 0])
+        thresholds[-1].axhline(0.0, color="k", lw=1.0, label="0: contact")
     axes[-1, 0].set_xticks(range(len(labels)), labels)
     axes[-1, 0].set_xlabel(" and ".join(words(k) for k in axis))
     handles, names = [], []
-    for ax in axes[:2, 0]:
+    for ax in thresholds:
         for handle, name in zip(*ax.get_legend_handles_labels()):
             if name not in names:
                 handles.append(handle)
@@ -129,6 +150,7 @@ def plot_studies(outcome: SweepOutcome, rows: list[dict[str, Any]], out_dir: Pat
     import matplotlib.pyplot as plt
 
     paths = []
+    shown = shown_metrics(rows)
     for study in outcome.sweep.studies:
         ok = [dict(r) for r in rows if r["study"] == study.name and r["status"] == "ok"]
         if not ok or len(study.axes) not in (1, 2):
@@ -136,9 +158,9 @@ def plot_studies(outcome: SweepOutcome, rows: list[dict[str, Any]], out_dir: Pat
         controllers = list(dict.fromkeys(r["controller"] for r in ok))
         if len(study.axes) == 1:
             fig, axes = plt.subplots(
-                len(SHOWN), 1, figsize=(9, 2.6 * len(SHOWN)), sharex=True, squeeze=False, layout="constrained"
+                len(shown), 1, figsize=(9, 2.6 * len(shown)), sharex=True, squeeze=False, layout="constrained"
             )
-            _lines(axes, ok, study.axes[0], controllers)
+            _lines(axes, ok, study.axes[0], controllers, shown)
         else:
             if not all(len(a) == 1 for a in study.axes):  # zipped groups: one axis per group
                 kx, ky = ",".join(study.axes[0]), ",".join(study.axes[1])
@@ -149,7 +171,7 @@ def plot_studies(outcome: SweepOutcome, rows: list[dict[str, Any]], out_dir: Pat
             fig, axes = plt.subplots(
                 len(controllers), 2, figsize=(12, 3.8 * len(controllers)), squeeze=False, layout="constrained"
             )
-            _heat_maps(fig, axes, ok, kx, ky, controllers)
+            _heat_maps(fig, axes, ok, kx, ky, controllers, shown)
         fig.suptitle(f"Sweep {outcome.sweep.name}, study {study.name}")
         paths.append(save_figure(fig, out_dir / f"sweep_{study.name}.png"))
     return paths
