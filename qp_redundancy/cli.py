@@ -147,6 +147,7 @@ def _defaults(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from .harness.budget import check_budget
     from .harness.progress import Progress
+    from .harness.results import describe_results
     from .harness.results.folders import check_output_folder
     from .harness.runner import default_out_dir, run_and_save
 
@@ -158,7 +159,7 @@ def _run(args: argparse.Namespace) -> int:
         from .harness.render import check_rendering
 
         check_rendering(Scene.load(experiment.scene_path))
-    replaced = _replaced(out_dir)
+    replaced = describe_results(out_dir)  # what the run replaces, in words
     # Each controller's CSV is written as its run ends; a long run's plots take a while after.
     writing = None if args.quiet else lambda: print(f"writing results to {out_dir}/ ...", file=sys.stderr, flush=True)
     saved = run_and_save(experiment, out_dir, Progress(enabled=not args.quiet), ["qp-redundancy", *args.argv], writing)
@@ -178,13 +179,6 @@ def _run(args: argparse.Namespace) -> int:
             print(f"no video: {exc}", file=sys.stderr)
             return 1
     return interrupted() if result.interrupted else 0
-
-
-def _replaced(out_dir: Path) -> str | None:
-    """What a run writing into ``out_dir`` replaces, in words (None: nothing)."""
-    from .harness.results import describe_results
-
-    return describe_results(out_dir)
 
 
 def _print_run(
@@ -239,7 +233,8 @@ def _replay(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     from .harness.budget import check_budget
     from .harness.progress import JobProgress, Progress
-    from .harness.results.folders import check_output_folder, open_results_folder
+    from .harness.results import describe_results
+    from .harness.results.folders import check_output_folder, open_results_folder, results_kind
     from .harness.sweep import load_sweep, run_sweep, write_sweep_results
 
     check_batch_options(args)
@@ -247,7 +242,8 @@ def _sweep(args: argparse.Namespace) -> int:
     out_dir = check_output_folder(args.out or Path("results") / sweep.name)
     for point in sweep.points:
         check_budget(point.experiment, args.max_ticks, args.max_memory_gb)
-    replaced = _replaced(out_dir)  # the cached points are kept and reused; the tables are rewritten
+    replaced = describe_results(out_dir)  # a sweep's cached points are reused and its tables rewritten
+    moved = results_kind(out_dir) not in (None, "sweep")  # another command's results go to previous/
     check_engine(args.engine)
     open_results_folder(out_dir)
     outcome = run_sweep(
@@ -262,6 +258,8 @@ def _sweep(args: argparse.Namespace) -> int:
     markdown = write_sweep_results(outcome, out_dir, ["qp-redundancy", *args.argv])
     print(markdown)
     tables = f", replacing the tables and plots of the {replaced}" if replaced else ""
+    if replaced and moved:
+        tables = f"; the {replaced} is kept in {out_dir}/previous/"
     print(f"results written to {out_dir}/{tables}", file=sys.stderr)
     if outcome.interrupted:
         return interrupted()

@@ -271,6 +271,7 @@ def _box_scene(text: str) -> str:
         "dynamic_dt",
         "empty_controllers",
         "braces_empty",
+        "leg_time_huge",
         "waypoint_far",
         "circle_centre_far",
         "circle_radius_huge",
@@ -289,6 +290,7 @@ def test_input_that_would_fail_later_is_refused_now(tmp_path, capsys, case) -> N
     circle = ["trajectory.type=circle", "trajectory.center=[0.6, 0, 0.3]", "trajectory.radius=0.05"]
     joints = [f"joint{i}" for i in range(1, 8)]
     configs = {
+        "leg_time_huge": (quick_config(), ["trajectory.leg_time=1.3e308"]),
         "waypoint_far": (
             quick_config(),
             ["trajectory.type=waypoints", "trajectory.points=[[0.6, 0, 0.2], [2000, 0, 0.2]]"],

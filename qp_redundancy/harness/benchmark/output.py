@@ -9,7 +9,7 @@ import shlex
 from pathlib import Path
 from typing import Any
 
-from ..results.files import write_atomic
+from ..results.files import json_text, write_atomic
 from ..results.plots import save_figure
 from ..results.report import write_report
 from ..sweep.output import rows_csv
@@ -118,11 +118,11 @@ def worst_lines(outcome: BenchmarkOutcome, rows: list[dict[str, Any]]) -> list[s
         parts += [f"### {name}", ""]
         for r in mine:
             kinds = [k for k in ("collision", "tracking_lost", "joint_limit", "joint_speed", "solver_failure") if r[k]]
-            clearance = (
-                f"clearance {r['min_clearance_m'] * 1e2:.2f} cm (ceiling {r['ceiling_m'] * 1e2:.2f} cm), "
-                if "min_clearance_m" in r
-                else ""
+            ceiling = r.get("ceiling_m")
+            bound = (
+                f" (ceiling {ceiling * 1e2:.2f} cm)" if isinstance(ceiling, float) and math.isfinite(ceiling) else ""
             )
+            clearance = f"clearance {r['min_clearance_m'] * 1e2:.2f} cm{bound}, " if "min_clearance_m" in r else ""
             parts.append(
                 f"- scene {r['scene']}: {', '.join(kinds) or 'success'}; {clearance}"
                 f"error {r['ee_error_max_m'] * 1e3:.2f} mm"
@@ -227,7 +227,7 @@ def write_benchmark_results(outcome: BenchmarkOutcome, out_dir: Path, wall_time_
     summary = summarise(outcome, rows)
     markdown = summary_markdown(outcome, rows, summary)
     write_atomic(out_dir / "benchmark.csv", rows_csv(rows))
-    write_atomic(out_dir / "summary.json", json.dumps(summary, indent=2))
+    write_atomic(out_dir / "summary.json", json_text(summary))
     write_atomic(out_dir / "summary.md", markdown)
     document = {
         "suite": outcome.suite.definition,
@@ -236,7 +236,7 @@ def write_benchmark_results(outcome: BenchmarkOutcome, out_dir: Path, wall_time_
         "wall_time_s": wall_time_s,
         "partial": summary["partial"],
     }
-    write_atomic(out_dir / "benchmark.json", json.dumps(document, indent=2, default=str))
+    write_atomic(out_dir / "benchmark.json", json_text(document))
     plot_benchmark(rows, out_dir)
     write_report(out_dir)
     return markdown

@@ -14,6 +14,10 @@ from ...control.paths import Trajectory, circle_path, waypoint_path
 from ...control.trajectory import MAX_COORDINATE_M, LineTrajectory
 from ...errors import ConfigError
 
+# The longest leg (s): far past any run the cost budget allows (it names those), far short
+# of the powers of it the time law takes overflowing.
+MAX_LEG_TIME_S = 1e12
+
 
 @dataclass
 class TrajectoryConfig:
@@ -34,7 +38,7 @@ class TrajectoryConfig:
     type: Annotated[str, OneOf("line", "waypoints", "circle")] = "line"
     pa: list[float] = field(default_factory=lambda: [0.617, -0.2, 0.199])
     pb: list[float] = field(default_factory=lambda: [0.617, 0.2, 0.199])
-    leg_time: Annotated[float, Gt(0)] = 1.0
+    leg_time: Annotated[float, Gt(0), Le(MAX_LEG_TIME_S)] = 1.0
     blend: Annotated[float, Gt(0), Le(0.5)] = 0.1
     start: list[float] | None = None
     points: list[list[float]] | None = None
