@@ -136,8 +136,11 @@ def controller_defaults_yaml(type_name: str, name: str | None = None) -> str:
 
     from .control.controllers import CONTROLLER_TYPES
     from .control.params import plain
+    from .harness.results.folders import check_plain_name
 
     cls = CONTROLLER_TYPES.lookup(type_name, "defaults", "TYPE")
+    if name is not None:
+        check_plain_name(name, "defaults", "--name")  # the name an experiment would refuse
     params = cls.parse_params({}, "defaults", type_name)
     body = {"type": cls.type_name, **plain(params)}
     module = sys.modules[cls.__module__].__doc__ or ""

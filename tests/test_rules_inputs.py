@@ -581,3 +581,14 @@ def test_the_python_api_raises_the_projects_own_errors(scene) -> None:
         assert "\n" not in str(info.value)
     with pytest.raises(ConfigError, match="did you mean 'obstacle_red'"):
         scene.move_obstacle("obstacle_rde", pos=[0, 0, 0])
+
+
+def test_a_plugin_that_exits_on_import_is_named_not_obeyed(tmp_path, capsys) -> None:
+    (tmp_path / "plug.py").write_text("import sys\nsys.exit(0)\n")
+    err = refused(capsys, tmp_path, quick_config(plugins=["plug.py"]))
+    assert "plugins[0]" in err and "sys.exit(0)" in err
+
+
+def test_defaults_refuses_a_name_an_experiment_would_refuse(capsys) -> None:
+    code, err = run(["defaults", "weighted_qp", "--name", "../x y"], capsys)
+    assert code == 2 and err.count("\n") == 1 and "--name" in err

@@ -187,6 +187,8 @@ def load_plugins(plugins: list[str], source: str, config_dir: Path) -> None:
             raise
         except Exception as exc:  # the plugin's own failure, reported as bad input
             raise ConfigError(source, key, f"cannot import plugin {plugin!r}: {type(exc).__name__}: {exc}") from None
+        except SystemExit as exc:  # a plugin that exits on import would end the command silently
+            raise ConfigError(source, key, f"plugin {plugin!r} called sys.exit({exc.code!r}) on import") from None
 
 
 def _check_dynamic(experiment: Experiment, scene: Scene, source: str) -> None:
