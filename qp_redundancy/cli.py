@@ -244,7 +244,7 @@ def _sweep(args: argparse.Namespace) -> int:
         check_budget(point.experiment, args.max_ticks, args.max_memory_gb)
     replaced = describe_results(out_dir)  # a sweep's cached points are reused and its tables rewritten
     moved = results_kind(out_dir) not in (None, "sweep")  # another command's results go to previous/
-    check_engine(args.engine)
+    check_engine(args.engine, args.address)
     open_results_folder(out_dir)
     outcome = run_sweep(
         sweep,
@@ -285,7 +285,7 @@ def _benchmark(args: argparse.Namespace) -> int:
     out_dir = check_output_folder(args.out or Path("results") / suite.name)
     for scene in suite.scenes:  # each scene is one run of every controller, in one worker
         check_budget(scene.experiment, args.max_ticks, args.max_memory_gb)
-    check_engine(args.engine)
+    check_engine(args.engine, args.address)
     open_results_folder(out_dir)
     outcome = run_benchmark(
         suite,

@@ -119,12 +119,13 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"error: {self.prog}: {message} (see {self.prog} --help)\n")
 
 
-def check_engine(engine: str) -> None:
-    """The engine asked for can run here, checked before any results folder is opened."""
+def check_engine(engine: str, address: str | None) -> None:
+    """The engine asked for can run here (and its cluster answers), checked before any
+    results folder is opened."""
     if engine == "ray":
         from .harness.engine.ray_ import check_ray
 
-        check_ray()
+        check_ray(address)
 
 
 def check_batch_options(args: argparse.Namespace) -> None:

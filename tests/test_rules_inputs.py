@@ -592,3 +592,21 @@ def test_a_plugin_that_exits_on_import_is_named_not_obeyed(tmp_path, capsys) -> 
 def test_defaults_refuses_a_name_an_experiment_would_refuse(capsys) -> None:
     code, err = run(["defaults", "weighted_qp", "--name", "../x y"], capsys)
     assert code == 2 and err.count("\n") == 1 and "--name" in err
+
+
+def test_a_ray_address_nothing_answers_at_fails_at_once_and_leaves_no_folder(tmp_path, capsys) -> None:
+    import socket
+
+    with socket.socket() as probe:  # a port nothing listens on once closed
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    base = quick_config(controllers={"qp": QP})
+    write_config(tmp_path, base, "base.yaml")
+    sweep = write_config(
+        tmp_path, {"name": "s", "base": "base.yaml", "grid": {"controllers.qp.damping": [1e-4]}}, "s.yaml"
+    )
+    out = tmp_path / "out"
+    args = ["sweep", str(sweep), "--out", str(out), "--engine", "ray", "--address", f"127.0.0.1:{port}"]
+    code, err = run(args, capsys)
+    assert code == 1 and "nothing answers" in err and err.count("\n") == 1, err
+    assert not out.exists()

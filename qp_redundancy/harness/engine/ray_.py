@@ -8,6 +8,7 @@ they finish, so caching and resuming work as with the local pool.
 
 from __future__ import annotations
 
+import socket
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
@@ -25,9 +26,25 @@ def _ray() -> Any:
     return ray
 
 
-def check_ray() -> None:
-    """Raise EnvironmentProblem now if Ray is not installed (before a results folder exists)."""
+# How long a cluster's address may take to accept a TCP connection (s) before it counts as
+# unreachable: ray.init itself retries for minutes, printing its own log lines meanwhile.
+REACH_TIMEOUT_S = 5.0
+
+
+def check_ray(address: str | None = None) -> None:
+    """Raise EnvironmentProblem now (before a results folder exists) if Ray is not installed
+    or nothing accepts a connection at ``address`` (``host:port`` or ``ray://host:port``;
+    ``auto`` and ``local`` are left to Ray)."""
     _ray()
+    if not address or address in ("auto", "local"):
+        return
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit():
+        raise EnvironmentProblem(f"--engine ray: cannot reach Ray (expected --address HOST:PORT, got {address!r})")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=REACH_TIMEOUT_S).close()
+    except OSError as exc:
+        raise EnvironmentProblem(f"--engine ray: nothing answers at {address} ({exc.strerror or exc})") from None
 
 
 def _apply(worker: Worker, payload: Any) -> Any:
