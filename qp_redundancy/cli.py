@@ -277,7 +277,8 @@ def _benchmark(args: argparse.Namespace) -> int:
     from .harness.benchmark import load_suite, run_benchmark, write_benchmark_results
     from .harness.budget import check_budget
     from .harness.progress import JobProgress, Progress
-    from .harness.results.folders import check_output_folder, open_results_folder
+    from .harness.results import describe_results
+    from .harness.results.folders import check_output_folder, open_results_folder, results_kind
 
     check_batch_options(args)
     started = time.perf_counter()
@@ -286,6 +287,7 @@ def _benchmark(args: argparse.Namespace) -> int:
     for scene in suite.scenes:  # each scene is one run of every controller, in one worker
         check_budget(scene.experiment, args.max_ticks, args.max_memory_gb)
     check_engine(args.engine, args.address)
+    kept = describe_results(out_dir) if results_kind(out_dir) not in (None, "benchmark") else None
     open_results_folder(out_dir)
     outcome = run_benchmark(
         suite,
@@ -299,7 +301,8 @@ def _benchmark(args: argparse.Namespace) -> int:
     wall_time_s = time.perf_counter() - started
     markdown = write_benchmark_results(outcome, out_dir, wall_time_s)
     print(markdown)
-    print(f"results written to {out_dir}/ (wall time {wall_time_s:.0f} s)", file=sys.stderr)
+    moved = f"; the {kept} is kept in {out_dir}/previous/" if kept else ""
+    print(f"results written to {out_dir}/ (wall time {wall_time_s:.0f} s){moved}", file=sys.stderr)
     if outcome.interrupted:
         return interrupted()
     if outcome.errors:

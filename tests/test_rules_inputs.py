@@ -272,6 +272,9 @@ def _box_scene(text: str) -> str:
         "empty_controllers",
         "braces_empty",
         "leg_time_huge",
+        "huge_integer",
+        "cylinder_with_size",
+        "sphere_with_axis",
         "waypoint_far",
         "circle_centre_far",
         "circle_radius_huge",
@@ -291,6 +294,19 @@ def test_input_that_would_fail_later_is_refused_now(tmp_path, capsys, case) -> N
     joints = [f"joint{i}" for i in range(1, 8)]
     configs = {
         "leg_time_huge": (quick_config(), ["trajectory.leg_time=1.3e308"]),
+        "huge_integer": (quick_config(), ["trajectory.leg_time=1" + "0" * 400]),
+        "cylinder_with_size": (
+            quick_config(
+                obstacles={
+                    "c": {"shape": "cylinder", "pos": [1, 0, 0.4], "radius": 0.05, "half_height": 0.1, "size": [1]}
+                }
+            ),
+            [],
+        ),
+        "sphere_with_axis": (
+            quick_config(obstacles={"b": {"shape": "sphere", "pos": [1, 0, 0.4], "radius": 0.05, "axis": [1, 0, 0]}}),
+            [],
+        ),
         "waypoint_far": (
             quick_config(),
             ["trajectory.type=waypoints", "trajectory.points=[[0.6, 0, 0.2], [2000, 0, 0.2]]"],
@@ -610,3 +626,30 @@ def test_a_ray_address_nothing_answers_at_fails_at_once_and_leaves_no_folder(tmp
     code, err = run(args, capsys)
     assert code == 1 and "nothing answers" in err and err.count("\n") == 1, err
     assert not out.exists()
+
+
+def test_a_merge_of_a_mapping_that_itself_merges_is_no_duplicate(tmp_path, capsys) -> None:
+    """Keys a merge brings may be overridden, at any depth; a key written twice may not."""
+    from qp_redundancy.harness.config.yaml_io import yaml_load
+
+    text = (
+        "templates:\n  qp:\n    base: &base {type: safe_qp, gain: 100}\n    slow: &slow\n      <<: *base\n"
+        "      gain: 50\ncontrollers:\n  slow_qp:\n    <<: *slow\n    clearance_gain: 20\n"
+    )
+    assert yaml_load(text)["controllers"]["slow_qp"] == {"type": "safe_qp", "gain": 50, "clearance_gain": 20}
+    err = refused(capsys, tmp_path, text="periods: 1\nperiods: 2\ncontrollers: {p: {type: pseudoinverse}}\n")
+    assert "line 2" in err and "'periods' twice" in err
+
+
+def test_collision_geoms_null_is_the_default(tmp_path, capsys) -> None:
+    config = quick_config(robot={"model": SCENE, "collision_geoms": None})
+    code, err = run(["run", str(write_config(tmp_path, config)), "--out", str(tmp_path / "out"), "--quiet"], capsys)
+    assert code == 0, err
+
+
+def test_an_existing_folder_with_a_long_name_may_hold_the_output(tmp_path, capsys) -> None:
+    parent = tmp_path / ("d" * 230)  # longer than a new name may be, but it exists
+    parent.mkdir()
+    out = parent / "out"
+    code, err = run(["run", str(write_config(tmp_path, quick_config())), "--out", str(out), "--quiet"], capsys)
+    assert code == 0 and (out / "metrics.json").is_file(), err

@@ -69,9 +69,11 @@ def soft_min_curvature(pairs: PairSet, sharpness_1_m: float, direction: np.ndarr
         -f'' = beta (sum_i w_i a_i^2 - (sum_i w_i a_i)^2),   a_i = grad d_i . u,
 
     beta times the weighted variance of the pairs' rates. It is largest where pairs whose
-    gradients oppose have nearly the same distance (the arm between two obstacles): there an
-    ascent step s longer than about 2 / (-f'') overshoots the kink of the minimum and comes
-    back the next tick. 0 without pairs.
+    gradients oppose have nearly the same distance (the arm between two obstacles). Along u
+    the quadratic model f(s) = f(0) + f'(0) s + f''(0) s^2 / 2 peaks at s* = f'(0) / -f''(0)
+    (rad); an ascent step s = g f'(0) (gain g in rad^2/m) overshoots the peak when g exceeds
+    1 / -f'' and lands past the kink, to come back the next tick, when g exceeds 2 / -f''.
+    0 without pairs.
     """
     if len(pairs) == 0:
         return 0.0

@@ -82,8 +82,13 @@ def _number(source: str, key: str, value: Any, integer: bool) -> float | int:
     kind = "an integer" if integer else "a number"
     if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
         raise ConfigError(source, key, f"expected {kind}, got {value!r}")
-    if not math.isfinite(value):
-        raise ConfigError(source, key, f"expected a finite {'integer' if integer else 'number'}, got {value!r}")
+    try:  # an integer too large for a float overflows here, not later
+        finite = math.isfinite(value) and (integer or math.isfinite(float(value)))
+    except OverflowError:
+        finite = False
+    if not finite:
+        shown = repr(value) if len(repr(value)) <= 40 else f"{repr(value)[:37]}..."
+        raise ConfigError(source, key, f"expected a finite {'integer' if integer else 'number'}, got {shown}")
     return int(value) if integer else float(value)
 
 

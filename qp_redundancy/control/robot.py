@@ -228,6 +228,8 @@ def collision_geoms(
 ) -> list[int]:
     """The arm's collision geoms: the names or patterns given, else those the model declares,
     else (``auto``) every geom of the arm's bodies that can collide (contype or conaffinity set)."""
+    if selection is None:  # null: the default
+        selection = "auto"
     if isinstance(selection, str) and selection != "auto":
         selection = [selection]
     if not (selection == "auto" or isinstance(selection, list)):

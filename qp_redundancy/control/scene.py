@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import difflib
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -134,18 +134,6 @@ class Scene:
         return cls.from_model(model, path, robot, obstacles, path_start)
 
     @classmethod
-    def with_extra_cylinders(
-        cls, path: str | Path, positions: Sequence[Sequence[float]], radius: float = 0.05, half_height: float = 0.4
-    ) -> Scene:
-        """The scene of ``path`` with vertical cylinders ``extra_<k>`` added at ``positions``
-        (centres, world frame), e.g. for scaling studies."""
-        extra = {
-            f"extra_{k}": ObstacleSpec(shape="cylinder", pos=list(pos), radius=radius, half_height=half_height)
-            for k, pos in enumerate(positions)
-        }
-        return cls.load(path, obstacles=extra)
-
-    @classmethod
     def from_model(
         cls,
         model: mujoco.MjModel,
@@ -241,6 +229,12 @@ class Scene:
             close = difflib.get_close_matches(str(name), list(self.obstacle_ids), n=1)
             hint = f"did you mean '{close[0]}'?" if close else f"scene has: {', '.join(self.obstacle_ids) or 'none'}"
             raise ConfigError("<arguments>", f"obstacles.{name}", f"no obstacle of that name; {hint}") from None
+
+    def speed_limits(self, velocity_limit: float) -> np.ndarray:
+        """Per joint (model order), the smaller of ``velocity_limit`` and the robot's own
+        limit (rad/s): the bound every controller is held to and scored against."""
+        every = np.full(self.nv, float(velocity_limit))
+        return every if self.velocity_limits is None else np.minimum(every, self.velocity_limits)
 
     def obstacle_position(self, name: str) -> np.ndarray:
         return self.model.geom_pos[self.obstacle_id(name)].copy()

@@ -69,6 +69,8 @@ def max_deviation(
             if compared:
                 worst[solver] = max(worst[solver], float(np.abs(qdot - exact).max()))
         q = q + exact * experiment.dt
+    if ticks and failed == ticks:  # nothing compared: no figure, rather than a perfect one
+        worst = dict.fromkeys(solvers, float("nan"))
     return worst, failed
 
 
@@ -94,5 +96,6 @@ def exactness(
             worst, skipped = max_deviation(experiment, name, list(solvers.values()), limit, ticks)
             failed += skipped
             for label, solver in solvers.items():
-                result[label][case] = max(result[label][case], worst[solver])
+                # np.maximum keeps a NaN (a controller with no tick compared): never read as met.
+                result[label][case] = float(np.maximum(result[label][case], worst[solver]))
     return result, failed

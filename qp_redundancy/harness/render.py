@@ -22,7 +22,7 @@ from .config.experiment import apply_obstacle_config, experiment_from_dict
 from .config.trajectory import first_point
 from .progress import Progress
 from .results.files import atomic_path, read_timeseries
-from .results.folders import MAX_NAME_BYTES
+from .results.folders import check_new_names
 from .results.run_folder import SCENE_FILE
 from .runner import build_scene, build_trajectory
 
@@ -58,9 +58,7 @@ def check_render_out(out: Path | None, results: Path, kind: str) -> Path:
     if out is None:
         return Path(results) / (f"frame{suffix}" if kind == "png" else f"replay{suffix}")
     out = Path(out)
-    if any(len(part.encode()) > MAX_NAME_BYTES for part in out.parts):
-        shown = str(out) if len(str(out)) <= 80 else f"{str(out)[:77]}..."
-        raise ResultsError(f"{shown}: a file name longer than {MAX_NAME_BYTES} bytes (the file system allows 255)")
+    check_new_names(Path(os.path.abspath(out)), "file")
     if out.is_dir():
         raise ResultsError(f"{out}: is a folder; --out expects a file name ending in {suffix}")
     if out.suffix.lower() != suffix:

@@ -61,16 +61,17 @@ def test_zero_velocity_meets_every_hard_row_inside_and_outside_the_margin() -> N
     assert inside > 10 and outside > 10  # both cases were exercised
 
 
-def test_exact_check_never_lets_a_pair_end_a_tick_below_half_the_margin_or_closer() -> None:
+def test_exact_check_keeps_every_pair_above_its_floor_less_only_a_second_order_allowance() -> None:
     """Whatever step the rows let through, the command keeps every pair at
-    d(q + dq) >= min(d(q), d_s / 2) on its exact distance. Random states with the closest
-    pair placed at 0.5 to 15 mm (inside and outside the margin), and steps driven straight at
-    the obstacle by two to six times that distance (the rows' linear model bypassed)."""
+    d(q + dq) >= max(min(d(q), d_s / 2) - L |dq|_1^2 / 2, f(d(q))), f(d) = d_s / 4 (d_s / 4 or
+    beyond) or d / 2, on its exact distance. Random states with the closest pair placed at 0.5
+    to 15 mm (inside and outside the margin), and steps driven straight at the obstacle by two
+    to six times that distance (the rows' linear model bypassed)."""
     rng = np.random.default_rng(RNG_SEED + 1)
     scene = Scene.load(SCENE)
     controller = SafeQpController(DT)
     controller.reset(scene, scene.q0)
-    floor = 0.5 * controller.params.safety_distance
+    floor, hard = 0.5 * controller.params.safety_distance, 0.25 * controller.params.safety_distance
     data = mujoco.MjData(scene.model)
     fromto = np.empty(6)
     checked = cut_below_floor = 0
@@ -100,15 +101,56 @@ def test_exact_check_never_lets_a_pair_end_a_tick_below_half_the_margin_or_close
         step = controller.exact_safe_step(q, dq, pairs)
         data.qpos[:] = q + step
         mujoco.mj_kinematics(scene.model, data)
+        allowance = 0.5 * controller._lever_m * float(np.abs(step).sum()) ** 2
         for (arm, obstacle), before in zip(pairs.geoms.tolist(), pairs.distances.tolist()):
             after = mujoco.mj_geomDistance(scene.model, data, arm, obstacle, 1.0, fromto)
-            assert after >= min(before, floor) - 1e-12, (before, after)
-        data.qpos[:] = q + 2 * step  # the step before the last halving went below the floor
-        mujoco.mj_kinematics(scene.model, data)
-        arm, obstacle = pairs.geoms[closest].tolist()
-        cut_below_floor += int(mujoco.mj_geomDistance(scene.model, data, arm, obstacle, 1.0, fromto) < floor)
+            lowest = hard if before >= hard else 0.5 * before
+            assert after >= max(min(before, floor) - allowance, lowest) - 1e-12, (before, after)
+        if step.any():  # the step before the last halving broke the requirement
+            data.qpos[:] = q + 2 * step
+            mujoco.mj_kinematics(scene.model, data)
+            arm, obstacle = pairs.geoms[closest].tolist()
+            cut_below_floor += int(mujoco.mj_geomDistance(scene.model, data, arm, obstacle, 1.0, fromto) < floor)
         checked += 1
     assert checked > 30 and cut_below_floor > 10  # the check really bound
+
+
+def test_a_step_sliding_along_an_obstacle_inside_the_margin_is_not_cut_to_nothing() -> None:
+    """Inside the margin the rows allow no first-order approach, and a step that slides
+    (grad d . dq = 0 on every near pair) loses distance only to second order: the exact
+    check lets it through instead of freezing the arm."""
+    rng = np.random.default_rng(RNG_SEED + 2)
+    scene = Scene.load(SCENE)
+    controller = SafeQpController(DT)
+    controller.reset(scene, scene.q0)
+    fromto = np.empty(6)
+    slid = tried = 0
+    for _ in range(STATES * 4):
+        q, reference = random_state(rng, scene)
+        controller.kinematics.update(q)
+        pairs = measure_pairs(controller.kinematics, 1.0)
+        if not len(pairs) or pairs.distances.min() <= 0:
+            continue
+        closest = int(np.argmin(pairs.distances))
+        arm, obstacle = pairs.geoms[closest].tolist()
+        mujoco.mj_geomDistance(scene.model, controller.kinematics.data, arm, obstacle, 1.0, fromto)
+        normal = (fromto[:3] - fromto[3:]) / np.linalg.norm(fromto[:3] - fromto[3:])
+        name = next(n for n, g in scene.obstacle_ids.items() if g == obstacle)
+        scene.move_obstacle(name, scene.obstacle_position(name) + (pairs.distances[closest] - 0.0015) * normal)
+        controller(State(0, 0.0, q), reference)
+        pairs = measure_pairs(controller.kinematics, 1.0)
+        near = pairs.gradients[pairs.distances < 0.01]
+        if not len(pairs) or pairs.distances.min() <= 0 or not len(near):
+            continue
+        # A direction in the null space of every near pair's gradient, at 2 rad/s.
+        basis = np.linalg.svd(near)[2][np.linalg.matrix_rank(near) :]
+        if not len(basis):
+            continue
+        dq = basis[0] / np.abs(basis[0]).max() * 2.0 * DT
+        step = controller.exact_safe_step(q, dq, pairs)
+        tried += 1
+        slid += int(step.any())
+    assert tried > 20 and slid == tried, (slid, tried)
 
 
 def test_clearance_ascent_stops_short_of_the_kink_between_two_obstacles() -> None:

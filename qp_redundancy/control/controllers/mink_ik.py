@@ -72,15 +72,6 @@ def arm_joint_names(model: mujoco.MjModel) -> list[str]:
     return [model.joint(j).name for j in range(model.njnt) if int(model.jnt_type[j]) in kinds]
 
 
-def joint_speed_limits(scene: Scene, velocity_limit: float) -> list[float]:
-    """Per joint (model order), the smaller of ``velocity_limit`` and the robot's own speed
-    limit, rad/s: the bound every controller is held to."""
-    own = scene.velocity_limits
-    if own is None:
-        return [float(velocity_limit)] * scene.nv
-    return [min(float(velocity_limit), float(v)) for v in own]
-
-
 def _collision_limit(scene: Scene, params: MinkIkParams) -> mink.CollisionAvoidanceLimit | None:
     arm = [int(g) for g in scene.arm_geom_ids]
     obstacles = [int(g) for g in scene.obstacle_ids.values()]
@@ -164,7 +155,7 @@ class MinkIkController(Controller[MinkIkParams]):
         self.tasks: list[mink.Task] = [self.frame_task, self.posture_task]
         self.limits: list[mink.Limit] = [
             mink.ConfigurationLimit(model),
-            mink.VelocityLimit(model, dict(zip(arm_joint_names(model), joint_speed_limits(scene, p.velocity_limit)))),
+            mink.VelocityLimit(model, dict(zip(arm_joint_names(model), scene.speed_limits(p.velocity_limit).tolist()))),
         ]
         self.collision_limit = _collision_limit(scene, p)
         if self.collision_limit is not None:

@@ -132,8 +132,7 @@ class PreviewQpController(SafeQpController):
         )
         # The plan keeps the margin plan_speed leaves below velocity_limit on every joint,
         # also where the robot's own limit of a joint is lower.
-        own = scene.velocity_limits
-        speed = p.plan_speed * (1.0 if own is None else np.minimum(1.0, own / p.velocity_limit))
+        speed = p.plan_speed * scene.speed_limits(p.velocity_limit) / p.velocity_limit
         self.planner = PosturePlanner(
             scene, q0, self._reference_at, p.horizon_steps, p.horizon_step_time, speed, p.plan_reach, weights
         )

@@ -32,15 +32,18 @@ if TYPE_CHECKING:
 
 # Exact-distance backtracking: halvings of the step tried before the step becomes zero.
 _BACKTRACK_HALVINGS = 7
-# The exact check's floor, as a fraction of the safety distance d_s: a pair at or beyond
-# this never ends a tick below it, a pair inside it never ends a tick closer. A floor that
-# shrinks with the distance (min(d, d_s) / 2, halving tick after tick) let a box face ride a
-# corner's flat-face distance down to micrometres, which the linear rows cannot see.
+# The exact check's floors, as fractions of the safety distance d_s (exact_safe_step): a step
+# keeps min(d, d_s / 2) less a second-order allowance, and never crosses d_s / 4. A floor that
+# shrank with the distance (min(d, d_s) / 2, halving tick after tick) let a box face ride a
+# corner's flat-face distance down to micrometres, which the linear rows cannot see; a floor
+# with no allowance cut to nothing the steps that slide along an obstacle inside it.
 EXACT_FLOOR_FRACTION = 0.5
+HARD_FLOOR_FRACTION = 0.25
 # The clearance ascent's step along its free direction, as a fraction of the distance to the
 # peak of the soft minimum's quadratic model there (ascent_gain). 0.5 removed a joint reversing
-# at full speed on every tick of an arm between two posts (a KUKA iiwa model), and changed no
-# outcome on the xArm's random suites nor the clearance on the Panda's comparison.
+# at full speed on every tick of an arm between two posts (a KUKA iiwa model); on the xArm's
+# random suites no success of safe_qp changed (clearances by at most 0.5 mm), nor the Panda
+# comparison's clearance.
 ASCENT_CURVATURE_FRACTION = 0.5
 # Exact distances are queried up to this (m); every requirement is far below it.
 _CHECK_CUTOFF_M = 1.0
@@ -96,11 +99,13 @@ class SafeQpController(Controller[SafeQpParams]):
       better, by predicted error |p* - p(q + dq')|, of dq + t J^T (J J^T)^-1 r (the largest t in
       [0, 1] that keeps every row) and the QP solved again with its target moved by r.
     * Exact-distance backtracking: the command is t dq with the largest t in {1, 1/2, ...,
-      1/64, 0} such that every pair keeps d(q + t dq) >= min(d(q), d_s / 2) on its exact
-      distance (checked for the pairs a travel bound cannot clear); t = 0 meets it, so a pair
-      never ends a tick below d_s / 2 once it is there, a pair that starts closer never gets
-      closer, and d stays > 0 from any start with d > 0, whatever the rows' linearisation
-      misses (curvature at full speed, or a box face turning on a corner).
+      1/64, 0} such that every pair keeps d(q + t dq) >= max(min(d(q), d_s / 2) - a(t),
+      f(d(q))) on its exact distance, f(d) = d_s / 4 for d >= d_s / 4 and d / 2 below,
+      a(t) = L (t sum |dq_i|)^2 / 2 the
+      second-order part of any arm point's motion (checked for the pairs a travel bound
+      cannot clear; :meth:`exact_safe_step`); t = 0 meets it, so no pair at or beyond d_s / 4
+      ends a tick below it and d stays > 0 from any start with d > 0, whatever the rows'
+      linearisation misses (curvature at full speed, or a box face turning on a corner).
     * Failure handling (:class:`RowSolver`): a daqp failure is retried (event
       ``solver_retry``; the command is still the QP's minimiser); only if every solver fails
       (event ``solver_failure``) the command is the least-squares step scaled into the rows.
@@ -232,16 +237,16 @@ class SafeQpController(Controller[SafeQpParams]):
 
         kappa = -f'' (m/rad^2, :func:`~qp_redundancy.control.clearance.soft_min_curvature`)
         along u, the ascent's direction in the null space of tracking, (I - J+ J) grad f
-        normalised (the part of the step the QP lets through). The step dt k grad f then moves
-        the arm along u by at most a fraction of the distance 1/kappa to the peak of f's
-        quadratic model, so it cannot flip from one side of a kink to the other on every tick
-        (with the arm between two obstacles, such a flip is a joint reversing at full speed
-        each tick while the end effector stays on the path)."""
+        normalised (the part of the step the QP lets through). With k dt kappa <= 1/2 the step
+        dt k grad f moves the arm along u by at most half the distance f'(0) / kappa (rad) to
+        the peak of f's quadratic model there, so it cannot flip from one side of a kink to the
+        other on every tick (with the arm between two obstacles, such a flip is a joint
+        reversing at full speed each tick while the end effector stays on the path)."""
         p = self.params
         J = self.kinematics.ee_jacobian()
         free = grad - J.T @ (inverse_3x3(J @ J.T) @ (J @ grad))
         norm = math.sqrt(float(free @ free))
-        if not norm > 0.0:  # no free direction (or a singular J): nothing to overshoot along
+        if not norm > 0.0:  # tracking leaves the ascent no free direction: nothing to overshoot along
             return p.clearance_gain
         curvature = soft_min_curvature(pairs, p.clearance_sharpness, free / norm)
         if curvature * p.clearance_gain * self.dt <= ASCENT_CURVATURE_FRACTION:
@@ -293,13 +298,18 @@ class SafeQpController(Controller[SafeQpParams]):
         """The step t dq with the largest t in {1, 1/2, ..., 1/64, 0} that keeps every
         arm-obstacle pair, on its exact distance at q + t dq, at
 
-            d(q + t dq) >= min(d(q), d_s / 2)   (m).
+            d(q + t dq) >= max(min(d(q), d_s / 2) - a(t),  f(d(q)))   (m),
+            a(t) = L (t sum_i |dq_i|)^2 / 2,   f(d) = d_s / 4 if d >= d_s / 4, else d / 2,
 
-        The linear damper rows make t = 1 the rule; this catches what their first-order
-        model misses (curvature at full speed; for flat faces, such as an arm box against a
-        box or a cylinder, the distance is a minimum over corners and turns from one witness
-        to another). t = 0 meets it, so by induction no pair falls below d_s / 2 once at or
-        beyond it, and none gets closer from inside it: d stays > 0 from any start with d > 0.
+        a(t) bounding the second-order part of any arm point's motion (each joint turns a
+        point at most L from its axis). The linear damper rows make t = 1 the rule; this
+        catches what their first-order model misses: curvature at full speed, which a(t)
+        lets through, so that a pair inside the margin can slide along an obstacle (the rows
+        hold its first-order rate at 0) instead of the step being cut to nothing; and, for
+        flat faces (an arm box against a box or a cylinder), a distance that turns from one
+        corner's to another's at first order, which it does not. t = 0 meets it, so no pair
+        at or beyond d_s / 4 ever ends a tick below it, one closer never loses more than half
+        its distance in a tick, and d stays > 0 from any start with d > 0.
 
         No arm point moves by more than L sum_i |dq_i| (L from :func:`lever_bound_m`, m), so
         a pair farther than d_s / 2 + L sum_i |dq_i| cannot fall below its requirement: only
@@ -307,28 +317,34 @@ class SafeQpController(Controller[SafeQpParams]):
         when the step is longer than that allows, every unmeasured pair is checked too.
         """
         p = self.params
-        threshold = EXACT_FLOOR_FRACTION * p.safety_distance + self._lever_m * float(np.abs(dq).sum())
+        soft, hard = EXACT_FLOOR_FRACTION * p.safety_distance, HARD_FLOOR_FRACTION * p.safety_distance
+        travel = float(np.abs(dq).sum())
+        threshold = soft + self._lever_m * travel
         close = pairs.distances < threshold
         ids: list[tuple[int, int]] = [(int(a), int(b)) for a, b in pairs.geoms[close].tolist()]
-        floor = EXACT_FLOOR_FRACTION * p.safety_distance
-        required: list[float] = np.minimum(pairs.distances[close], floor).tolist()
+        distances = pairs.distances[close]
+        kept: list[float] = np.minimum(distances, soft).tolist()  # less the allowance a(t)
+        # Never crossed: d_s / 4, or for a pair already closer, half its distance.
+        lowest: list[float] = np.where(distances >= hard, hard, 0.5 * distances).tolist()
         if self._reach_m < threshold:  # a long step: unmeasured pairs may matter too
             known = {(int(a), int(b)) for a, b in pairs.geoms.tolist()}
             for arm in self.scene.arm_geom_ids:
                 for obstacle in self.scene.obstacle_ids.values():
                     if (int(arm), int(obstacle)) not in known:
                         ids.append((int(arm), int(obstacle)))
-                        required.append(floor)
+                        kept.append(soft)
+                        lowest.append(hard)
         if not ids:
             return dq
         model, data, fromto = self.scene.model, self._data, self._fromto
         t = 1.0
         for _ in range(_BACKTRACK_HALVINGS):
+            allowance = 0.5 * self._lever_m * (t * travel) ** 2
             data.qpos[:] = q + t * dq
             mujoco.mj_kinematics(model, data)
             if all(
-                mujoco.mj_geomDistance(model, data, a, b, _CHECK_CUTOFF_M, fromto) >= r
-                for (a, b), r in zip(ids, required)
+                mujoco.mj_geomDistance(model, data, a, b, _CHECK_CUTOFF_M, fromto) >= max(k - allowance, low)
+                for (a, b), k, low in zip(ids, kept, lowest)
             ):
                 return t * dq
             t *= 0.5

@@ -42,9 +42,7 @@ class JointBoxLimit(mink.Limit):
         lower, upper = joint_limits(model)  # +-inf for a joint without a range
         self.lower = lower + SOLVER_MARGIN_RAD
         self.upper = upper - SOLVER_MARGIN_RAD
-        limits = kinematics.scene.velocity_limits
-        speed = float(velocity_limit) if limits is None else np.minimum(float(velocity_limit), limits)
-        self.speed = speed - SOLVER_MARGIN_RAD_S
+        self.speed = kinematics.scene.speed_limits(velocity_limit) - SOLVER_MARGIN_RAD_S
         self.gain = float(position_gain)
         self._eye = np.eye(model.nv)
 

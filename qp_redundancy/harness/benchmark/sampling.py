@@ -53,7 +53,10 @@ def _numbers(value: Any) -> bool:
 
 def _finite(value: Any) -> bool:
     """A number or a list of numbers (see :func:`_numbers`), every one finite."""
-    return _numbers(value) and bool(np.all(np.isfinite(np.asarray(value, float))))
+    try:
+        return _numbers(value) and bool(np.all(np.isfinite(np.asarray(value, float))))
+    except OverflowError:  # an integer too large for a float
+        return False
 
 
 def _shape(value: Any) -> tuple[int, ...]:

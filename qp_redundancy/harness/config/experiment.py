@@ -243,8 +243,13 @@ def experiment_from_dict(
                 f"{where}.radius" if obstacle.radius is not None else f"{where}.half_height",
                 "a box takes half-sizes `size` (m); radius and half_height are for cylinders, capsules and spheres",
             )
-        if obstacle.shape == "sphere" and obstacle.half_height is not None:
-            raise ConfigError(source, f"{where}.half_height", "a sphere takes a radius only")
+        if obstacle.shape == "sphere" and (obstacle.half_height is not None or obstacle.axis is not None):
+            extra = "half_height" if obstacle.half_height is not None else "axis"
+            raise ConfigError(source, f"{where}.{extra}", "a sphere takes a radius only")
+        if obstacle.shape in ("cylinder", "capsule") and obstacle.size is not None:
+            raise ConfigError(
+                source, f"{where}.size", f"a {obstacle.shape} takes radius and half_height (m); size is for boxes"
+            )
         if obstacle.shape is not None and obstacle.geom is not None:
             raise ConfigError(source, where, "expected either shape (a new obstacle) or geom (one of the model's)")
         if obstacle.motion is not None:

@@ -94,7 +94,9 @@ def check_trajectory(t: TrajectoryConfig, source: str) -> None:
             raise ConfigError(source, "trajectory.center", "a circle needs center and radius")
         norm = float(np.linalg.norm(np.asarray(t.normal, dtype=float)))
         if not 1e-9 <= norm <= MAX_COORDINATE_M:
-            raise ConfigError(source, "trajectory.normal", f"expected a normal of length 1e-9 to 1e3, got {t.normal}")
+            raise ConfigError(
+                source, "trajectory.normal", f"expected a normal of length 1e-9 to {MAX_COORDINATE_M:g}, got {t.normal}"
+            )
     for key, quats in (("orientation", [t.orientation]), ("orientations", t.orientations or [])):
         if any(q is not None and not any(q) for q in quats):
             raise ConfigError(source, f"trajectory.{key}", "expected non-zero quaternions (w, x, y, z)")

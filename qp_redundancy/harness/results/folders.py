@@ -96,6 +96,21 @@ def _describe(path: Path) -> str:
 MAX_NAME_BYTES = 200
 
 
+def check_new_names(path: Path, what: str) -> None:
+    """ResultsError if a name ``path`` would create (its last part, and its parents that do
+    not exist yet) is longer than :data:`MAX_NAME_BYTES`: the file system refuses such names
+    only when the results are written."""
+    for part in (path, *path.parents):
+        if len(part.name.encode()) > MAX_NAME_BYTES:
+            shown = part.name if len(part.name) <= 40 else f"{part.name[:37]}..."
+            raise ResultsError(f"{path.parent}: the {what} name {shown!r} is longer than {MAX_NAME_BYTES} bytes")
+        try:
+            if part.parent.exists():
+                return
+        except OSError:  # a parent's own name is too long for the system to look up
+            continue
+
+
 def check_output_folder(path: Path) -> Path:
     """Check, before any work, that results may be written to ``path``; returns it.
 
@@ -108,9 +123,7 @@ def check_output_folder(path: Path) -> Path:
     """
     path = Path(os.path.normpath(path))  # "a/../out" is "out", whether or not "a" exists
     absolute = Path(os.path.abspath(path))
-    if any(len(part.encode()) > MAX_NAME_BYTES for part in absolute.parts):
-        shown = str(path) if len(str(path)) <= 80 else f"{str(path)[:77]}..."
-        raise ResultsError(f"{shown}: a folder name longer than {MAX_NAME_BYTES} bytes (the file system allows 255)")
+    check_new_names(absolute, "folder")
     cwd = Path.cwd()
     if absolute == cwd or absolute in cwd.parents:
         raise ResultsError(f"{path}: refusing to write results over the working folder or one of its parents")
