@@ -302,3 +302,34 @@ def test_stopping_the_local_pool_ends_a_worker_that_survives_sigterm(tmp_path) -
     assert not [p for p in multiprocessing.active_children() if p.pid not in before]
     with pytest.raises(ProcessLookupError):
         os.kill(worker, 0)  # gone, not only reaped from the list
+
+
+def test_an_interrupt_while_a_time_series_is_written_keeps_it_with_its_metrics(tmp_path, monkeypatch, capsys) -> None:
+    """Ctrl-C arriving just as a controller's run is being saved: the partial results list
+    that controller only with its time series (the signal waits for the write)."""
+    from qp_redundancy.harness.results import run_folder
+
+    original = run_folder.StagedRun.add
+
+    def interrupted_add(self, name, log):
+        signal.raise_signal(signal.SIGINT)  # delivered now unless held
+        original(self, name, log)
+
+    monkeypatch.setattr(run_folder.StagedRun, "add", interrupted_add)
+    config = tmp_path / "exp.yaml"
+    config.write_text(
+        yaml.safe_dump(
+            {
+                "name": "quick",
+                "scene": str(ROOT / "scenes" / "xarm7_obstacles.xml"),
+                "periods": 1,
+                "trajectory": {"leg_time": 0.2, "blend": 0.1},
+                "controllers": {"pinv": {"type": "pseudoinverse"}, "qp": {"type": "weighted_qp"}},
+            }
+        )
+    )
+    out = tmp_path / "out"
+    assert main(["run", str(config), "--out", str(out), "--quiet"]) == 130
+    document = json.loads((out / "metrics.json").read_text())
+    assert document["partial"] and list(document["controllers"]) == ["pinv"]
+    assert (out / "timeseries_pinv.csv").is_file()

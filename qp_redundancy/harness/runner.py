@@ -22,6 +22,7 @@ from .config.trajectory import build_trajectory as trajectory_from_config
 from .metrics import compute_metrics
 from .progress import TICKS_PER_UPDATE, Progress
 from .results import write_folder, write_results
+from .results.folders import held_signals
 from .results.run_folder import StagedRun
 
 log = logging.getLogger(__name__)
@@ -115,11 +116,14 @@ def run_experiment(
             if len(run.events) > LOGGED_EVENTS:
                 log.info("%s: %d more events (all in metrics.json)", name, len(run.events) - LOGGED_EVENTS)
             if run.ticks:
-                result.metrics[name] = compute_metrics(run)
-                if on_run is None:
-                    result.logs[name] = run
-                else:
-                    on_run(name, run)
+                # A signal while the metrics and the time series are made waits for both: the
+                # results never list a controller whose time series is missing.
+                with held_signals():
+                    result.metrics[name] = compute_metrics(run)
+                    if on_run is None:
+                        result.logs[name] = run
+                    else:
+                        on_run(name, run)
             if run.interrupted:
                 result.interrupted = True
                 break
