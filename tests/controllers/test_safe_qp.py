@@ -4,6 +4,8 @@ report's scene."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import mink
 import mujoco
 import numpy as np
@@ -14,7 +16,7 @@ from qp_redundancy.control.clearance import soft_min_gradient
 from qp_redundancy.control.controllers import PreviewQpController, SafeQpController
 from qp_redundancy.control.controllers.hard_rows import HardRows
 from qp_redundancy.control.limits import VelocityDamperLimit
-from qp_redundancy.control.pairs import lever_bound_m, measure_pairs
+from qp_redundancy.control.pairs import PairSet, lever_bound_m, measure_pairs
 from qp_redundancy.control.paths import waypoint_path
 from qp_redundancy.control.scene import Scene
 from qp_redundancy.control.state import State
@@ -61,6 +63,31 @@ def test_zero_velocity_meets_every_hard_row_inside_and_outside_the_margin() -> N
     assert inside > 10 and outside > 10  # both cases were exercised
 
 
+def state_near_an_obstacle(
+    controller: SafeQpController, scene: Scene, rng: np.random.Generator, distance: Callable[[], float]
+) -> tuple[np.ndarray, PairSet] | None:
+    """A random state whose closest pair's obstacle is slid along the pair's normal to
+    ``distance()`` (m), after one tick of the controller there (its reach and lever), and
+    the pairs measured then; None when a pair penetrates."""
+    q, reference = random_state(rng, scene)
+    controller.kinematics.update(q)
+    pairs = measure_pairs(controller.kinematics, 1.0)
+    if not len(pairs) or pairs.distances.min() <= 0:
+        return None
+    closest = int(np.argmin(pairs.distances))
+    arm, obstacle = pairs.geoms[closest].tolist()
+    fromto = np.empty(6)
+    mujoco.mj_geomDistance(scene.model, controller.kinematics.data, arm, obstacle, 1.0, fromto)
+    normal = (fromto[:3] - fromto[3:]) / np.linalg.norm(fromto[:3] - fromto[3:])
+    name = next(n for n, g in scene.obstacle_ids.items() if g == obstacle)
+    scene.move_obstacle(name, scene.obstacle_position(name) + (pairs.distances[closest] - distance()) * normal)
+    controller(State(0, 0.0, q), reference)
+    pairs = measure_pairs(controller.kinematics, 1.0)
+    if not len(pairs) or pairs.distances.min() <= 0:
+        return None
+    return q, pairs
+
+
 def test_exact_check_keeps_every_pair_above_its_floor_less_only_a_second_order_allowance() -> None:
     """Whatever step the rows let through, the command keeps every pair at
     d(q + dq) >= max(min(d(q), d_s / 2) - L |dq|_1^2 / 2, f(d(q))), f(d) = d_s / 4 (d_s / 4 or
@@ -76,23 +103,10 @@ def test_exact_check_keeps_every_pair_above_its_floor_less_only_a_second_order_a
     fromto = np.empty(6)
     checked = cut_below_floor = 0
     for _ in range(STATES * 4):
-        q, reference = random_state(rng, scene)
-        controller.kinematics.update(q)
-        pairs = measure_pairs(controller.kinematics, 1.0)
-        if not len(pairs) or pairs.distances.min() <= 0:
+        placed = state_near_an_obstacle(controller, scene, rng, lambda: rng.uniform(0.0005, 0.015))
+        if placed is None:
             continue
-        # Slide the closest pair's obstacle along the pair's normal to a chosen distance.
-        closest = int(np.argmin(pairs.distances))
-        arm, obstacle = pairs.geoms[closest].tolist()
-        mujoco.mj_geomDistance(scene.model, controller.kinematics.data, arm, obstacle, 1.0, fromto)
-        normal = (fromto[:3] - fromto[3:]) / np.linalg.norm(fromto[:3] - fromto[3:])
-        name = next(n for n, g in scene.obstacle_ids.items() if g == obstacle)
-        target = rng.uniform(0.0005, 0.015)
-        scene.move_obstacle(name, scene.obstacle_position(name) + (pairs.distances[closest] - target) * normal)
-        controller(State(0, 0.0, q), reference)  # the tick's own bookkeeping (reach, lever)
-        pairs = measure_pairs(controller.kinematics, 1.0)
-        if not len(pairs) or pairs.distances.min() <= 0:
-            continue
+        q, pairs = placed
         closest = int(np.argmin(pairs.distances))
         gradient = pairs.gradients[closest]
         if gradient @ gradient < 1e-6:  # a pair the joints barely move (the base)
@@ -123,24 +137,14 @@ def test_a_step_sliding_along_an_obstacle_inside_the_margin_is_not_cut_to_nothin
     scene = Scene.load(SCENE)
     controller = SafeQpController(DT)
     controller.reset(scene, scene.q0)
-    fromto = np.empty(6)
     slid = tried = 0
     for _ in range(STATES * 4):
-        q, reference = random_state(rng, scene)
-        controller.kinematics.update(q)
-        pairs = measure_pairs(controller.kinematics, 1.0)
-        if not len(pairs) or pairs.distances.min() <= 0:
+        placed = state_near_an_obstacle(controller, scene, rng, lambda: 0.0015)
+        if placed is None:
             continue
-        closest = int(np.argmin(pairs.distances))
-        arm, obstacle = pairs.geoms[closest].tolist()
-        mujoco.mj_geomDistance(scene.model, controller.kinematics.data, arm, obstacle, 1.0, fromto)
-        normal = (fromto[:3] - fromto[3:]) / np.linalg.norm(fromto[:3] - fromto[3:])
-        name = next(n for n, g in scene.obstacle_ids.items() if g == obstacle)
-        scene.move_obstacle(name, scene.obstacle_position(name) + (pairs.distances[closest] - 0.0015) * normal)
-        controller(State(0, 0.0, q), reference)
-        pairs = measure_pairs(controller.kinematics, 1.0)
+        q, pairs = placed
         near = pairs.gradients[pairs.distances < 0.01]
-        if not len(pairs) or pairs.distances.min() <= 0 or not len(near):
+        if not len(near):
             continue
         # A direction in the null space of every near pair's gradient, at 2 rad/s.
         basis = np.linalg.svd(near)[2][np.linalg.matrix_rank(near) :]
@@ -158,8 +162,6 @@ def test_clearance_ascent_stops_short_of_the_kink_between_two_obstacles() -> Non
     arm between two posts): one tick of the ascent at the full gain would overshoot the soft
     minimum's peak and flip sides every tick; the lowered gain climbs towards it instead. One
     pair alone keeps the full gain."""
-    from qp_redundancy.control.pairs import PairSet
-
     scene = Scene.load(SCENE)
     controller = SafeQpController(DT, posture_map=False)
     controller.reset(scene, scene.q0)
