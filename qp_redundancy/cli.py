@@ -234,7 +234,7 @@ def _sweep(args: argparse.Namespace) -> int:
     from .harness.budget import check_budget
     from .harness.progress import JobProgress, Progress
     from .harness.results import describe_results
-    from .harness.results.folders import check_output_folder, open_results_folder, results_kind
+    from .harness.results.folders import check_output_folder, results_kind
     from .harness.sweep import load_sweep, run_sweep, write_sweep_results
 
     check_batch_options(args)
@@ -245,7 +245,6 @@ def _sweep(args: argparse.Namespace) -> int:
     replaced = describe_results(out_dir)  # a sweep's cached points are reused and its tables rewritten
     moved = results_kind(out_dir) not in (None, "sweep")  # another command's results go to previous/
     check_engine(args.engine, args.address)
-    open_results_folder(out_dir)
     outcome = run_sweep(
         sweep,
         out_dir,
@@ -278,7 +277,7 @@ def _benchmark(args: argparse.Namespace) -> int:
     from .harness.budget import check_budget
     from .harness.progress import JobProgress, Progress
     from .harness.results import describe_results
-    from .harness.results.folders import check_output_folder, open_results_folder, results_kind
+    from .harness.results.folders import check_output_folder, results_kind
 
     check_batch_options(args)
     started = time.perf_counter()
@@ -288,7 +287,6 @@ def _benchmark(args: argparse.Namespace) -> int:
         check_budget(scene.experiment, args.max_ticks, args.max_memory_gb)
     check_engine(args.engine, args.address)
     kept = describe_results(out_dir) if results_kind(out_dir) not in (None, "benchmark") else None
-    open_results_folder(out_dir)
     outcome = run_benchmark(
         suite,
         out_dir,

@@ -116,6 +116,16 @@ class Kinematics:
             self._cache[key] = jac
         return self._cache[key]  # type: ignore[return-value]
 
+    def ee_gram_inverse(self) -> np.ndarray:
+        """(J J^T)^-1 (3 x 3, 1/m^2 per rad^2) of the end-effector position Jacobian, for the
+        minimum-norm joint step J^T (J J^T)^-1 r and the projection onto tracking's null space
+        I - J^T (J J^T)^-1 J; the zero matrix at a singular J (:func:`inverse_3x3`)."""
+        key = "ee_gram_inverse"
+        if key not in self._cache:
+            J = self.ee_jacobian()
+            self._cache[key] = inverse_3x3(J @ J.T)
+        return self._cache[key]  # type: ignore[return-value]
+
     def frame_origin(self, body: str) -> np.ndarray:
         return self.data.body(body).xpos
 
@@ -197,3 +207,23 @@ class Kinematics:
                 column = self._obstacle_column[obstacle]
                 self._cache[key] = ObstacleDistances(distances[:, column], gradients[:, column], drift[:, column])
         return self._cache[key]  # type: ignore[return-value]
+
+
+def inverse_3x3(M: np.ndarray) -> np.ndarray:
+    """Inverse of a 3 x 3 matrix by cofactors, in scalars (far cheaper than LAPACK at this
+    size); a singular M (|det| < 1e-18) gives the zero matrix."""
+    (a, b, c), (d, e, f), (g, h, i) = M.tolist()
+    A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * A + b * B + c * C
+    if abs(det) < 1e-18:
+        return np.zeros((3, 3))
+    return (
+        np.array(
+            [
+                [A, c * h - b * i, b * f - c * e],
+                [B, a * i - c * g, c * d - a * f],
+                [C, b * g - a * h, a * e - b * d],
+            ]
+        )
+        / det
+    )

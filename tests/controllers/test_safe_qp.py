@@ -381,7 +381,7 @@ def test_second_order_resolve_under_a_truncating_row_keeps_the_rows_and_reports_
         monkeypatch.setattr(
             controller.solver, "solve", lambda H_, f_, r_, path=path: RowSolution(real_solve(H_, f_, r_).dq, path)
         )
-        out = controller.second_order_step(state, dq, target, tight, J, H, f)
+        out = controller.second_order_step(state, dq, target, tight, H, f)
         assert tight.violation(out) <= 1e-7
         kinds = [e.kind for e in controller.events]
         if path == "last_resort":
@@ -391,7 +391,7 @@ def test_second_order_resolve_under_a_truncating_row_keeps_the_rows_and_reports_
         error = np.linalg.norm(target - _fk(scene, q + out))
         assert error <= np.linalg.norm(target - _fk(scene, q + scaled)) + 1e-15
         assert kinds == ([] if np.allclose(out, scaled, atol=1e-14) else ["solver_retry"])
-        controller.second_order_step(state, dq, target, tight, J, H, f)
+        controller.second_order_step(state, dq, target, tight, H, f)
         assert [e.kind for e in controller.events].count("solver_retry") == kinds.count("solver_retry")  # once a tick
         resolved_out = out
     assert not np.allclose(resolved_out, scaled)  # the re-solve was better here: the branch was exercised

@@ -139,23 +139,3 @@ class RowSolver:
         if not solution.found or solution.x is None:
             return None
         return rows.accept(solution.x)
-
-
-def inverse_3x3(M: np.ndarray) -> np.ndarray:
-    """Inverse of a 3 x 3 matrix by cofactors, in scalars (far cheaper than LAPACK at this
-    size); a singular M (|det| < 1e-18) gives the zero matrix."""
-    (a, b, c), (d, e, f), (g, h, i) = M.tolist()
-    A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
-    det = a * A + b * B + c * C
-    if abs(det) < 1e-18:
-        return np.zeros((3, 3))
-    return (
-        np.array(
-            [
-                [A, c * h - b * i, b * f - c * e],
-                [B, a * i - c * g, c * d - a * f],
-                [C, b * g - a * h, a * e - b * d],
-            ]
-        )
-        / det
-    )

@@ -20,7 +20,7 @@ from ..pairs import REACH_MARGIN_M, PairSet, closest_distance, lever_bound_m, me
 from ..params import join
 from ..trajectory import LineTrajectory
 from .base import Controller, register_controller
-from .hard_rows import HardRows, RowSolver, inverse_3x3
+from .hard_rows import HardRows, RowSolver
 from .safe_qp_params import SafeQpParams, check_rates
 
 if TYPE_CHECKING:
@@ -243,8 +243,9 @@ class SafeQpController(Controller[SafeQpParams]):
         other on every tick (with the arm between two obstacles, such a flip is a joint
         reversing at full speed each tick while the end effector stays on the path)."""
         p = self.params
-        J = self.kinematics.ee_jacobian()
-        free = grad - J.T @ (inverse_3x3(J @ J.T) @ (J @ grad))
+        kin = self.kinematics
+        J = kin.ee_jacobian()
+        free = grad - J.T @ (kin.ee_gram_inverse() @ (J @ grad))
         norm = math.sqrt(float(free @ free))
         if not norm > 0.0:  # tracking leaves the ascent no free direction: nothing to overshoot along
             return p.clearance_gain
@@ -275,7 +276,7 @@ class SafeQpController(Controller[SafeQpParams]):
         f = -(J.T @ (target - position) + p.secondary_weight * dq_sec)
         dq = self.solve(state, H, f, rows)
         if p.second_order:
-            dq = self.second_order_step(state, dq, target, rows, J, H, f)
+            dq = self.second_order_step(state, dq, target, rows, H, f)
         dq = self.exact_safe_step(state.q, dq, pairs)
         return np.asarray(dq / dt)
 
@@ -356,11 +357,11 @@ class SafeQpController(Controller[SafeQpParams]):
         dq: np.ndarray,
         target: np.ndarray,
         rows: HardRows,
-        J: np.ndarray,
         H: np.ndarray,
         f: np.ndarray,
     ) -> np.ndarray:
-        """The step dq + J^T (J J^T)^-1 r, r = p* - p(q + dq), when every hard row allows it.
+        """The step dq + J^T (J J^T)^-1 r, r = p* - p(q + dq), when every hard row allows it
+        (J and (J J^T)^-1 the kinematics' own at q, computed once per tick).
 
         Otherwise (typically a joint at its speed bound), and when |r| is worth it, the QP
         1/2 dq'H dq + f'dq is solved again with the target moved by r (f - J^T r: the same
@@ -373,7 +374,9 @@ class SafeQpController(Controller[SafeQpParams]):
         data.qpos[:] = state.q + dq
         mujoco.mj_kinematics(model, data)
         residual = target - data.site_xpos[site]
-        correction = J.T @ (inverse_3x3(J @ J.T) @ residual)
+        kin = self.kinematics
+        J = kin.ee_jacobian()
+        correction = J.T @ (kin.ee_gram_inverse() @ residual)
         t = rows.max_step(dq, correction)
         scaled = np.asarray(dq + t * correction)
         if t >= 1.0 or float(np.linalg.norm(residual)) <= _RESOLVE_RESIDUAL_M:
