@@ -380,6 +380,9 @@ def _main(argv: list[str] | None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return interrupted()
+    except OSError as exc:  # the machine's, not the input's: a full disk, a file system gone
+        print(f"error: {exc.filename}: {exc.strerror}" if exc.filename else f"error: {exc}", file=sys.stderr)
+        return EXIT_ENVIRONMENT
     except Exception as exc:  # a bug, not bad input: one line, unless asked for the trace
         if caused_by_interrupt(exc):
             print("interrupted", file=sys.stderr)

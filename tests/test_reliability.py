@@ -304,6 +304,54 @@ def test_stopping_the_local_pool_ends_a_worker_that_survives_sigterm(tmp_path) -
         os.kill(worker, 0)  # gone, not only reaped from the list
 
 
+_ORPHAN_PROGRAM = """
+import os, sys, time
+from pathlib import Path
+from qp_redundancy.harness.engine.jobs import Job
+from qp_redundancy.harness.engine.local import local_stream
+
+def job(folder):
+    Path(folder, str(os.getpid())).write_text("")
+    time.sleep(120.0)
+    return folder
+
+folder = sys.argv[1]
+stream, stop = local_stream(job, {k: Job(k, folder) for k in "abcd"}, workers=2)
+for _ in stream:
+    pass
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the parent-death signal is Linux's")
+def test_workers_end_when_their_sweep_is_killed(tmp_path) -> None:
+    """SIGKILL on the process that runs the pool (nothing of it can clean up): its busy
+    workers end by themselves instead of waiting for ever for the next job (they did, as
+    orphans, for 18 minutes in one campaign)."""
+    parent = subprocess.Popen([sys.executable, "-c", _ORPHAN_PROGRAM, str(tmp_path)], cwd=ROOT)
+    deadline = time.time() + 60
+    while len(list(tmp_path.iterdir())) < 2 and time.time() < deadline:
+        time.sleep(0.05)
+    workers = [int(p.name) for p in tmp_path.iterdir()]
+    assert len(workers) == 2
+    parent.kill()
+    parent.wait()
+    deadline = time.time() + 20
+    alive = workers
+    while alive and time.time() < deadline:
+        time.sleep(0.1)
+        alive = [pid for pid in workers if _alive(pid)]
+    assert not alive, alive
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as stat:  # a zombie is gone but for its exit status
+        return stat.read().split(")")[-1].split()[0] != "Z"
+
+
 def test_an_interrupt_while_a_time_series_is_written_keeps_it_with_its_metrics(tmp_path, monkeypatch, capsys) -> None:
     """Ctrl-C arriving just as a controller's run is being saved: the partial results list
     that controller only with its time series (the signal waits for the write)."""

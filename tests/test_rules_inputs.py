@@ -286,6 +286,16 @@ def _box_scene(text: str) -> str:
         "no_joints",
         "preview_horizon_huge",
         "posture_map_huge",
+        "mink_ik_settings_unknown",
+        "mink_ik_settings_wrong_type",
+        "scene_name_too_long",
+        "scene_name_with_nul",
+        "hierarchical_task_in_no_level",
+        "quaternion_tiny",
+        "quaternion_huge",
+        "posture_target_huge",
+        "safe_posture_target_huge",
+        "motion_frequency_huge",
     ],
 )
 def test_input_that_would_fail_later_is_refused_now(tmp_path, capsys, case) -> None:
@@ -363,6 +373,54 @@ def test_input_that_would_fail_later_is_refused_now(tmp_path, capsys, case) -> N
         # A plan of 10^5 instants would need terabytes; a map of 5000 points half a minute.
         "preview_horizon_huge": (quick_config(controllers={"p": {"type": "preview_qp", "horizon_steps": 100000}}), []),
         "posture_map_huge": (quick_config(controllers={"s": {"type": "safe_qp", "posture_map_points": 5000}}), []),
+        # mink hands its settings to qpsolvers on every tick: they crashed the first one.
+        "mink_ik_settings_unknown": (
+            quick_config(controllers={"m": {"type": "mink_ik", "solver_settings": {"foo": 1}}}),
+            [],
+        ),
+        "mink_ik_settings_wrong_type": (
+            quick_config(controllers={"m": {"type": "mink_ik", "solver": "osqp", "solver_settings": {"eps_abs": "x"}}}),
+            [],
+        ),
+        "scene_name_too_long": (quick_config(scene="a" * 300 + ".xml"), []),
+        "scene_name_with_nul": (quick_config(scene="a\0b.xml"), []),
+        # A task of its own no level names would be no constraint at all, silently.
+        "hierarchical_task_in_no_level": (
+            quick_config(
+                controllers={
+                    "h": {
+                        "type": "hierarchical_qp",
+                        "tasks": {"keep": {"type": "obstacle_distance", "obstacle": "nope"}},
+                    }
+                }
+            ),
+            [],
+        ),
+        "quaternion_tiny": (
+            quick_config(
+                controllers={"q": {"type": "weighted_qp", "tasks": {"ee": {"type": "ee_pose", "orientation": "path"}}}}
+            ),
+            circle + ["trajectory.orientation=[1e-320, 0, 0, 0]"],
+        ),
+        "quaternion_huge": (quick_config(), circle + ["trajectory.orientation=[1e200, 1e200, 0, 0]"]),
+        "posture_target_huge": (
+            quick_config(controllers={"q": {"type": "weighted_qp", "tasks": {"posture": {"target": [1e300] * 7}}}}),
+            [],
+        ),
+        "safe_posture_target_huge": (
+            quick_config(controllers={"s": {"type": "safe_qp", "posture_target": [1e300] * 7}}),
+            [],
+        ),
+        "motion_frequency_huge": (
+            quick_config(
+                obstacles={
+                    "obstacle_red": {
+                        "motion": {"type": "sinusoid", "axis": [0, 1, 0], "amplitude": 0.01, "frequency": 1e300}
+                    }
+                }
+            ),
+            [],
+        ),
     }
     config, sets = configs[case]
     refused(capsys, tmp_path, config, sets)
@@ -445,6 +503,52 @@ def refused_batch(capsys, tmp_path, command: str, body: dict) -> str:
     assert err.startswith(f"error: {path}") and err.count("\n") == 1 and len(err) < 1000, err
     assert not out.exists()
     return err
+
+
+@pytest.mark.parametrize(
+    ("command", "body", "key"),
+    [
+        # Refused before anything is built: such a grid or suite was drawn whole in memory.
+        (
+            "sweep",
+            {
+                "grid": {f"controllers.pinv.k{i}": list(range(1, 11)) for i in (1, 2, 3)}
+                | {"periods": list(range(1, 1001))}
+            },
+            "grid",
+        ),
+        ("benchmark", {"scenes": 10**9}, "scenes"),
+        ("benchmark", {"feasibility": {"points": 10**7}}, "feasibility.points"),
+        ("benchmark", {"feasibility": {"starts": 10**7}}, "feasibility.starts"),
+    ],
+)
+def test_a_sweep_or_suite_too_large_to_build_is_refused_at_once(tmp_path, capsys, command, body, key) -> None:
+    start = time.perf_counter()
+    err = refused_batch(capsys, tmp_path, command, body)
+    assert f": {key}: expected " in err, err
+    assert time.perf_counter() - start < 30
+
+
+def test_bench_without_the_law_it_compares_against_is_one_error_line(tmp_path, capsys) -> None:
+    path = write_config(tmp_path, quick_config(controllers={"qp": QP}))
+    code, err = run(["bench", str(path), "--ticks", "3", "--skip-memory"], capsys)
+    assert code == 2 and err.count("\n") == 1, err
+    assert "needs a pseudoinverse controller" in err, err
+
+
+def test_a_results_file_nested_too_deep_to_read_is_named(tmp_path, capsys) -> None:
+    folder = tmp_path / "res"
+    folder.mkdir()
+    (folder / "metrics.json").write_text("[" * 100_000 + "]" * 100_000)
+    for args in (["report", str(folder)], ["render", str(folder), "--frame", "0.1", "--out", str(tmp_path / "f.png")]):
+        code, err = run(args, capsys)
+        assert code == 2 and err.count("\n") == 1 and "metrics.json: damaged" in err, err
+
+
+def test_a_config_path_the_system_cannot_look_up_is_named(tmp_path, capsys) -> None:
+    for command in ("run", "sweep", "benchmark", "report"):
+        code, err = run([command, str(tmp_path / ("c" * 300 + ".yaml"))], capsys)
+        assert code == 2 and err.count("\n") == 1 and "at most 255 bytes" in err, (command, err)
 
 
 @pytest.mark.parametrize("command", ["sweep", "benchmark"])
@@ -653,3 +757,17 @@ def test_an_existing_folder_with_a_long_name_may_hold_the_output(tmp_path, capsy
     out = parent / "out"
     code, err = run(["run", str(write_config(tmp_path, quick_config())), "--out", str(out), "--quiet"], capsys)
     assert code == 0 and (out / "metrics.json").is_file(), err
+
+
+def test_a_results_file_the_disk_refuses_is_one_line_and_leaves_nothing(tmp_path, capsys, monkeypatch) -> None:
+    """MuJoCo cannot write the scene's copy (as on a full disk): one error line naming the
+    file, no results folder, no MUJOCO_LOG.TXT where the user works."""
+    from qp_redundancy.harness.results import run_folder
+
+    monkeypatch.setattr(run_folder, "SCENE_FILE", "no_such_folder/scene.mjb")
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "out"
+    code, err = run(["run", str(write_config(tmp_path, quick_config())), "--out", str(out), "--quiet"], capsys)
+    assert code == 1 and err.count("\n") == 1 and "scene.mjb: MuJoCo could not write it" in err, err
+    assert not out.exists() and not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out")]

@@ -54,7 +54,8 @@ def test_y_criterion_in_the_qp_keeps_the_elbow_frames_near_the_mid_plane() -> No
         trajectory=report_trajectory(1),
     )
     without = run_controller(
-        HierarchicalQpController(DT, tasks=tasks, levels=[["ee"], ["posture"]]), trajectory=report_trajectory(1)
+        HierarchicalQpController(DT, tasks={**tasks, "mid": None}, levels=[["ee"], ["posture"]]),
+        trajectory=report_trajectory(1),
     )
 
     def largest_offset(log) -> float:

@@ -33,54 +33,63 @@ _IK_DAMPING_M2 = 1e-6
 _IK_TOLERANCE_M = 1e-9
 
 
-def _soft_min_weights(pairs: PairSet, sharpness_1_m: float) -> tuple[float, np.ndarray, float]:
-    """(min_i d_i, exp(-beta (d - min d)), their sum): the soft minimum's weights, unnormalised."""
-    d_min = float(pairs.distances.min())
-    weights = np.exp(-sharpness_1_m * (pairs.distances - d_min))
-    return d_min, weights, float(weights.sum())
+@dataclass(frozen=True)
+class SoftMin:
+    """The soft minimum of one tick's pair distances, its weights and its gradient:
+
+        f = -1/beta log sum_i exp(-beta d_i),   w = softmax(-beta d),   grad f = sum_i w_i grad d_i
+
+    f (m) is a smooth lower bound on min_i d_i within log(n)/beta; it acts at every distance
+    and most on the closest pairs. Computed once per tick (:meth:`of`) and shared by the
+    ascent and its curvature cap.
+
+    Attributes:
+        value: f (m); +inf without pairs.
+        weights: w (unitless, summing to 1).
+        gradient: grad f (m/rad), zero without pairs.
+        sharpness_1_m: beta (1/m).
+    """
+
+    value: float
+    weights: np.ndarray
+    gradient: np.ndarray
+    sharpness_1_m: float
+
+    @classmethod
+    def of(cls, pairs: PairSet, sharpness_1_m: float) -> SoftMin:
+        if len(pairs) == 0:
+            return cls(float("inf"), np.zeros(0), np.zeros(pairs.gradients.shape[1]), sharpness_1_m)
+        d_min = float(pairs.distances.min())
+        weights = np.exp(-sharpness_1_m * (pairs.distances - d_min))
+        total = float(weights.sum())
+        weights /= total
+        return cls(d_min - float(np.log(total)) / sharpness_1_m, weights, weights @ pairs.gradients, sharpness_1_m)
+
+    def curvature(self, pairs: PairSet, direction: np.ndarray) -> float:
+        """-d^2 f / d s^2 (m/rad^2) along the unit joint direction u at s = 0, for the
+        distances to first order (d_i(q + s u) = d_i + s grad d_i . u; ``pairs`` those f was
+        computed from):
+
+            -f'' = beta (sum_i w_i a_i^2 - (sum_i w_i a_i)^2),   a_i = grad d_i . u,
+
+        beta times the weighted variance of the pairs' rates. It is largest where pairs whose
+        gradients oppose have nearly the same distance (the arm between two obstacles). Along
+        u the quadratic model f(s) = f(0) + f'(0) s + f''(0) s^2 / 2 peaks at
+        s* = f'(0) / -f''(0) (rad); an ascent step s = g f'(0) (gain g in rad^2/m) overshoots
+        the peak when g exceeds 1 / -f'' and lands past the kink, to come back the next tick,
+        when g exceeds 2 / -f''. 0 without pairs.
+        """
+        if len(pairs) == 0:
+            return 0.0
+        rates = pairs.gradients @ direction
+        mean = float(self.weights @ rates)
+        return self.sharpness_1_m * max(0.0, float(self.weights @ (rates * rates)) - mean * mean)
 
 
 def soft_min_gradient(pairs: PairSet, sharpness_1_m: float) -> tuple[float, np.ndarray]:
-    """The soft minimum of the pair distances and its gradient.
-
-        f = -1/beta log sum_i exp(-beta d_i),   grad f = sum_i w_i grad d_i,
-        w = softmax(-beta d)
-
-    f (m) is a smooth lower bound on min_i d_i within log(n)/beta; it acts at every distance
-    and most on the closest pairs.
-
-    Args:
-        pairs: the pairs measured this tick.
-        sharpness_1_m: beta (1/m).
-
-    Returns:
-        (f, grad f): f = +inf and a zero gradient when there is no pair; grad f in m/rad.
-    """
-    if len(pairs) == 0:
-        return float("inf"), np.zeros(pairs.gradients.shape[1])
-    d_min, weights, total = _soft_min_weights(pairs, sharpness_1_m)
-    return d_min - float(np.log(total)) / sharpness_1_m, (weights / total) @ pairs.gradients
-
-
-def soft_min_curvature(pairs: PairSet, sharpness_1_m: float, direction: np.ndarray) -> float:
-    """-d^2 f / d s^2 (m/rad^2) along the unit joint direction u at s = 0, for the distances
-    to first order (d_i(q + s u) = d_i + s grad d_i . u):
-
-        -f'' = beta (sum_i w_i a_i^2 - (sum_i w_i a_i)^2),   a_i = grad d_i . u,
-
-    beta times the weighted variance of the pairs' rates. It is largest where pairs whose
-    gradients oppose have nearly the same distance (the arm between two obstacles). Along u
-    the quadratic model f(s) = f(0) + f'(0) s + f''(0) s^2 / 2 peaks at s* = f'(0) / -f''(0)
-    (rad); an ascent step s = g f'(0) (gain g in rad^2/m) overshoots the peak when g exceeds
-    1 / -f'' and lands past the kink, to come back the next tick, when g exceeds 2 / -f''.
-    0 without pairs.
-    """
-    if len(pairs) == 0:
-        return 0.0
-    _, weights, total = _soft_min_weights(pairs, sharpness_1_m)
-    rates = pairs.gradients @ direction
-    mean = float(weights @ rates) / total
-    return sharpness_1_m * max(0.0, float(weights @ (rates * rates)) / total - mean * mean)
+    """(f, grad f) of :class:`SoftMin`: f = +inf and a zero gradient when there is no pair."""
+    soft = SoftMin.of(pairs, sharpness_1_m)
+    return soft.value, soft.gradient
 
 
 def _all_pairs(kinematics: Kinematics, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -244,4 +253,14 @@ class ClearancePostureMap:
         """Q(s) (rad), linear between the table's points."""
         k = int(np.clip(np.searchsorted(self.s, s) - 1, 0, len(self.s) - 2))
         w = (s - self.s[k]) / (self.s[k + 1] - self.s[k])
+        return np.asarray((1.0 - w) * self.configurations[k] + w * self.configurations[k + 1])
+
+    def along(self, points: np.ndarray) -> np.ndarray:
+        """Q(s(p_k)) (rad) for every row p_k of ``points`` (m, shape (n, 3)) at once: the map's
+        posture at each point's own parameter, as ``map(map.parameter(p_k))`` gives it one
+        point at a time; shape (n, nv)."""
+        axis = self.pb - self.pa
+        s = np.clip(((points - self.pa) * axis).sum(axis=1) / float(axis @ axis), 0.0, 1.0)
+        k = np.clip(np.searchsorted(self.s, s) - 1, 0, len(self.s) - 2)
+        w = ((s - self.s[k]) / (self.s[k + 1] - self.s[k]))[:, None]
         return np.asarray((1.0 - w) * self.configurations[k] + w * self.configurations[k + 1])

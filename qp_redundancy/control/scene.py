@@ -77,7 +77,8 @@ class Scene:
     ee_site_id: int
     q0: np.ndarray
     version: int = 0  # bumped whenever an obstacle moves or changes size
-    obstacle_velocities: dict[str, np.ndarray] = field(default_factory=dict)  # m/s, world frame, 0 if absent
+    # m/s, world frame: one entry per obstacle with a motion law (set by the loop), 0 if absent
+    obstacle_velocities: dict[str, np.ndarray] = field(default_factory=dict)
     obstacle_labels: dict[str, str] = field(default_factory=dict)
     velocity_limits: np.ndarray | None = None
 

@@ -271,6 +271,11 @@ def run_benchmark(
     weighted and one hierarchical tick, :mod:`.tick_components`)."""
     experiment = load_experiment(config)
     driver = _driver_name(experiment)
+    pinv = next((n for n, s in experiment.controllers.items() if s.type == "pseudoinverse"), None)
+    if pinv is None:  # every target is a ratio to its tick
+        raise ConfigError(
+            experiment.source, "controllers", "the benchmark needs a pseudoinverse controller to compare against"
+        )
     total_ticks = int(round(build_trajectory(experiment).duration / experiment.dt)) + 1
     ticks = total_ticks if ticks is None else min(ticks, total_ticks)
     controllers: dict[str, tuple[Controller, Scene]] = {}
@@ -285,7 +290,6 @@ def run_benchmark(
     timings, deviation = interleaved_run(controllers, driver, experiment, ticks)
     solvers = {name: getattr(c.params, "solver", "") for name, (c, _) in controllers.items()}
 
-    pinv = next(n for n, s in experiment.controllers.items() if s.type == "pseudoinverse")
     hierarchical = next(
         (n for n, s in experiment.controllers.items() if s.type == "hierarchical_qp" and len(s.params.levels) == 3),
         None,

@@ -82,7 +82,7 @@ def _read_run(results: Path) -> tuple[dict[str, Any], list[str]]:
         config, names = document["config"], list(document["controllers"])
         if not isinstance(config, dict) or not isinstance(config.get("trajectory"), dict) or not names:
             raise TypeError
-    except (ValueError, KeyError, TypeError, IndexError, UnicodeDecodeError):
+    except (ValueError, KeyError, TypeError, IndexError, UnicodeDecodeError, RecursionError):
         raise ResultsError(
             f"{metrics_path}: damaged or written by another version (expected config and controllers)"
         ) from None

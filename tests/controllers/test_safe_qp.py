@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import qpsolvers
 
-from qp_redundancy.control.clearance import soft_min_gradient
+from qp_redundancy.control.clearance import SoftMin, soft_min_gradient
 from qp_redundancy.control.controllers import PreviewQpController, SafeQpController
 from qp_redundancy.control.controllers.hard_rows import HardRows
 from qp_redundancy.control.limits import VelocityDamperLimit
@@ -64,11 +64,15 @@ def test_zero_velocity_meets_every_hard_row_inside_and_outside_the_margin() -> N
 
 
 def state_near_an_obstacle(
-    controller: SafeQpController, scene: Scene, rng: np.random.Generator, distance: Callable[[], float]
+    controller: SafeQpController,
+    scene: Scene,
+    rng: np.random.Generator,
+    distance: Callable[[], float],
+    penetration: bool = False,
 ) -> tuple[np.ndarray, PairSet] | None:
     """A random state whose closest pair's obstacle is slid along the pair's normal to
     ``distance()`` (m), after one tick of the controller there (its reach and lever), and
-    the pairs measured then; None when a pair penetrates."""
+    the pairs measured then; None when a pair penetrates (unless ``penetration``)."""
     q, reference = random_state(rng, scene)
     controller.kinematics.update(q)
     pairs = measure_pairs(controller.kinematics, 1.0)
@@ -83,7 +87,7 @@ def state_near_an_obstacle(
     scene.move_obstacle(name, scene.obstacle_position(name) + (pairs.distances[closest] - distance()) * normal)
     controller(State(0, 0.0, q), reference)
     pairs = measure_pairs(controller.kinematics, 1.0)
-    if not len(pairs) or pairs.distances.min() <= 0:
+    if not len(pairs) or (pairs.distances.min() <= 0 and not penetration):
         return None
     return q, pairs
 
@@ -91,7 +95,7 @@ def state_near_an_obstacle(
 def test_exact_check_keeps_every_pair_above_its_floor_less_only_a_second_order_allowance() -> None:
     """Whatever step the rows let through, the command keeps every pair at
     d(q + dq) >= max(min(d(q), d_s / 2) - L |dq|_1^2 / 2, f(d(q))), f(d) = d_s / 4 (d_s / 4 or
-    beyond) or d / 2, on its exact distance. Random states with the closest pair placed at 0.5
+    beyond) or d - |d| / 2, on its exact distance. Random states with the closest pair placed at 0.5
     to 15 mm (inside and outside the margin), and steps driven straight at the obstacle by two
     to six times that distance (the rows' linear model bypassed)."""
     rng = np.random.default_rng(RNG_SEED + 1)
@@ -118,7 +122,7 @@ def test_exact_check_keeps_every_pair_above_its_floor_less_only_a_second_order_a
         allowance = 0.5 * controller._lever_m * float(np.abs(step).sum()) ** 2
         for (arm, obstacle), before in zip(pairs.geoms.tolist(), pairs.distances.tolist()):
             after = mujoco.mj_geomDistance(scene.model, data, arm, obstacle, 1.0, fromto)
-            lowest = hard if before >= hard else 0.5 * before
+            lowest = hard if before >= hard else before - 0.5 * abs(before)
             assert after >= max(min(before, floor) - allowance, lowest) - 1e-12, (before, after)
         if step.any():  # the step before the last halving broke the requirement
             data.qpos[:] = q + 2 * step
@@ -127,6 +131,93 @@ def test_exact_check_keeps_every_pair_above_its_floor_less_only_a_second_order_a
             cut_below_floor += int(mujoco.mj_geomDistance(scene.model, data, arm, obstacle, 1.0, fromto) < floor)
         checked += 1
     assert checked > 30 and cut_below_floor > 10  # the check really bound
+
+
+def test_a_pair_in_penetration_may_leave_and_goes_at_most_half_its_depth_deeper() -> None:
+    """An obstacle pushed into the arm (d < 0, as a moving obstacle can): a step that takes
+    the pair out by less than half its depth is let through whole (a floor of d / 2 cut every
+    such step to nothing and froze the arm inside the obstacle), and a step driven deeper
+    keeps every pair at max(d - L |dq|_1^2 / 2, 3 d / 2)."""
+    rng = np.random.default_rng(RNG_SEED + 4)
+    scene = Scene.load(SCENE)
+    controller = SafeQpController(DT)
+    controller.reset(scene, scene.q0)
+    data = mujoco.MjData(scene.model)
+    fromto = np.empty(6)
+    left = deeper = 0
+    for _ in range(STATES * 4):
+        placed = state_near_an_obstacle(controller, scene, rng, lambda: rng.uniform(-0.02, -0.002), penetration=True)
+        if placed is None:
+            continue
+        q, pairs = placed
+        closest = int(np.argmin(pairs.distances))
+        depth, gradient = -pairs.distances[closest], pairs.gradients[closest]
+        if depth <= 0 or gradient @ gradient < 1e-2:  # not in penetration, or a pair the joints barely move
+            continue
+        outward = gradient / (gradient @ gradient) * depth * rng.uniform(0.1, 0.4)
+        for dq, sign in ((outward, 1.0), (-4.0 * outward, -1.0)):
+            step = controller.exact_safe_step(q, dq, pairs)
+            data.qpos[:] = q + step
+            mujoco.mj_kinematics(scene.model, data)
+            allowance = 0.5 * controller._lever_m * float(np.abs(step).sum()) ** 2
+            for (arm, obstacle), before in zip(pairs.geoms.tolist(), pairs.distances.tolist()):
+                if before < 0:
+                    after = mujoco.mj_geomDistance(scene.model, data, arm, obstacle, 1.0, fromto)
+                    assert after >= max(before - allowance, 1.5 * before) - 1e-12, (before, after)
+            if sign > 0:
+                arm, obstacle = pairs.geoms[closest].tolist()
+                out = mujoco.mj_geomDistance(scene.model, data, arm, obstacle, 1.0, fromto)
+                left += int(step.any() and out > -depth)
+            else:
+                deeper += 1
+    assert left > 20 and deeper > 20, (left, deeper)
+
+
+def test_a_point_to_hold_has_no_posture_map_and_no_failed_solve() -> None:
+    """PA = PB (a line of no length: hold a point) has nothing to tabulate along; it once
+    gave a map of NaN and a failed solve on every tick."""
+    from qp_redundancy.control.trajectory import LineTrajectory
+
+    point = [0.617, 0.05, 0.199]
+    trajectory = LineTrajectory.for_periods(point, point, 1, 0.3, 0.1)
+    controller = SafeQpController(DT)
+    log = run_controller(controller, trajectory=trajectory)
+    assert controller.posture_map is None
+    assert not controller.events
+    assert np.linalg.norm(log.error, axis=1)[-1] < 1e-6
+
+
+def test_the_posture_map_is_not_built_when_an_obstacle_moves() -> None:
+    """The map is solved for the obstacles where they stand at reset: with a motion law on
+    any (the loop lists it in obstacle_velocities, even at rest), none is built."""
+    scene = Scene.load(SCENE)
+    for moving, expected in ((False, True), (True, False)):
+        scene.obstacle_velocities.clear()
+        if moving:
+            scene.obstacle_velocities["obstacle_red"] = np.zeros(3)
+        controller = SafeQpController(DT)
+        controller.attach_trajectory(report_trajectory(1))
+        controller.reset(scene, scene.q0)
+        assert (controller.posture_map is not None) == expected
+
+
+def test_an_obstacle_moving_into_the_arm_never_freezes_it() -> None:
+    """The red cylinder moves onto the arm's mid-plane (0.43 m/s) and stays there: the arm is
+    pushed into it, gets out and goes on tracking as closely as the rows allow, never
+    commanding zero velocity while the reference moves (37 such ticks, all in penetration,
+    with the floor d / 2)."""
+    from qp_redundancy.control.motion import Waypoints
+    from qp_redundancy.control.simulate import simulate
+
+    scene = Scene.load(SCENE)
+    start = scene.obstacle_position("obstacle_red")
+    points = [start, start, start + [0.0, -0.13, 0.0], start + [0.0, -0.13, 0.0]]
+    motion = Waypoints(np.array([0.0, 0.5, 0.8, 3.0]), np.array(points))
+    log = simulate(scene, SafeQpController(DT), report_trajectory(1), DT, motions={"obstacle_red": motion})
+    assert_limits_hold_every_tick(log)
+    assert log.distances.min() < 0  # the obstacle did reach into the arm
+    assert not np.any(np.all(log.qdot[1:] == 0.0, axis=1))
+    assert log.distances[-1].min() > 0  # and the arm is out of it at the end
 
 
 def test_a_step_sliding_along_an_obstacle_inside_the_margin_is_not_cut_to_nothing() -> None:
@@ -182,7 +273,7 @@ def test_clearance_ascent_stops_short_of_the_kink_between_two_obstacles() -> Non
         overshoot = soft_min(pairs.distances + pairs.gradients @ full)
         assert after > before > overshoot, (rate, before, after, overshoot)
     single = PairSet(np.array([0.1]), np.array([0.3 * u]), np.zeros(1), np.zeros((1, 2), int))
-    assert controller.ascent_gain(single, 0.3 * u) == controller.params.clearance_gain
+    assert controller.ascent_gain(single, SoftMin.of(single, beta)) == controller.params.clearance_gain
 
 
 def test_damper_limit_as_a_mink_limit_admits_zero_velocity() -> None:
@@ -221,6 +312,26 @@ def test_no_solve_fails_and_every_command_meets_the_rows_at_random_states() -> N
         # The command is the QP's (plus the second-order step, kept inside the rows).
         assert rows.violation(qdot * DT) <= 1e-7
     assert not [e for e in controller.events if e.kind in ("solver_failure", "solver_retry")]
+
+
+def test_max_step_is_the_largest_step_that_meets_every_row() -> None:
+    """t = max_step(start, d): start + t d meets every row (box and distance rows), and any
+    longer step breaks one unless t = 1; random rows with a feasible start."""
+    rng = np.random.default_rng(RNG_SEED + 5)
+    bound = 0
+    for _ in range(300):
+        n, m = 7, int(rng.integers(0, 6))
+        lb, ub = -rng.uniform(0.0, 0.05, n), rng.uniform(0.0, 0.05, n)
+        rows = HardRows(lb, ub, rng.normal(size=(m, n)), rng.uniform(0.0, 0.01, m))
+        start = rng.uniform(0.3, 0.7, n) * (ub - lb) + lb
+        start *= 0.0 if m and rows.violation(start) > 0 else 1.0
+        direction = rng.normal(size=n) * rng.uniform(0.001, 0.2)
+        t = rows.max_step(start, direction)
+        assert 0.0 <= t <= 1.0 and rows.violation(start + t * direction) <= 1e-12
+        if t < 1.0:
+            bound += 1
+            assert rows.violation(start + (t + 1e-6) * direction) > 0.0
+    assert bound > 100
 
 
 def direct_least_squares(H: np.ndarray, f: np.ndarray, rows: HardRows) -> np.ndarray:

@@ -13,7 +13,15 @@ from scipy.linalg import lapack
 from ...errors import ConfigError
 from ..params import Gt, join
 from .base import register_controller
-from .qp_stack import OBSTACLE_TASK_PREFIX, QpController, QpParams, QpStack, ResidualRows, stack_inequalities
+from .qp_stack import (
+    OBSTACLE_TASK_PREFIX,
+    QpController,
+    QpParams,
+    QpStack,
+    ResidualRows,
+    default_tasks,
+    stack_inequalities,
+)
 
 if TYPE_CHECKING:
     from ..scene import Scene
@@ -69,10 +77,15 @@ class HierarchicalQpParams(QpParams):
     slack_cost: Annotated[float, Gt(0)] = 1.0
 
 
+DEFAULT_TASK_NAMES = frozenset(default_tasks())
+"""The default stack's own tasks (tracking and posture), which levels may leave out."""
+
+
 def check_levels(params: HierarchicalQpParams, source: str, key: str, bound: bool) -> None:
     """Every level non-empty, every name a defined task, no task in two levels; once the
-    tasks are ``bound`` to a scene, the tasks no level names are dropped (before, names of
-    default distance tasks are accepted)."""
+    tasks are ``bound`` to a scene, the default tasks no level names are dropped (before, names
+    of default distance tasks are accepted), and a task of the configuration's own that no
+    level names is refused."""
     where = join(key, "levels")
     if params.levels is None:
         return
@@ -90,6 +103,13 @@ def check_levels(params: HierarchicalQpParams, source: str, key: str, bound: boo
                 raise ConfigError(source, f"{where}[{i}][{j}]", f"task '{name}' is placed in two levels")
             seen.add(name)
     if bound:
+        # A task the configuration defines itself, placed in no level, would silently be no
+        # constraint at all (a forgotten levels entry); the default tasks may stay out.
+        for name in params.tasks:
+            if name not in seen and name not in DEFAULT_TASK_NAMES and not name.startswith(OBSTACLE_TASK_PREFIX):
+                raise ConfigError(
+                    source, join(join(key, "tasks"), name), f"no level names this task (levels: {params.levels})"
+                )
         params.tasks = {name: spec for name, spec in params.tasks.items() if name in seen}
 
 

@@ -14,6 +14,7 @@ import qpsolvers
 
 from ...errors import ConfigError
 from ..params import Ge, Gt, Le, join, parse_dataclass
+from ..qp import check_qpsolvers_settings
 from .base import Controller, register_controller
 
 if TYPE_CHECKING:
@@ -117,6 +118,10 @@ class MinkIkController(Controller[MinkIkParams]):
             raise ConfigError(
                 source, join(key, "solver"), f"expected an installed QP solver ({installed}), got {params.solver!r}"
             )
+        try:  # mink hands them to qpsolvers every tick: refused here, not at the first tick
+            check_qpsolvers_settings(params.solver, params.solver_settings)
+        except ConfigError as exc:
+            raise ConfigError(source, join(key, exc.key), exc.expected) from None
         if params.collision_detection_distance <= params.collision_min_distance:
             raise ConfigError(
                 source,

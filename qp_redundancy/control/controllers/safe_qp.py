@@ -12,14 +12,15 @@ import mink
 import mujoco
 import numpy as np
 
-from ...errors import ConfigError
-from ..clearance import ClearancePostureMap, soft_min_curvature, soft_min_gradient
+from ..clearance import ClearancePostureMap, SoftMin
 from ..kinematics import Kinematics
 from ..limits import JointBoxLimit, VelocityDamperLimit
-from ..pairs import REACH_MARGIN_M, PairSet, closest_distance, lever_bound_m, measure_pairs
+from ..pairs import REACH_MARGIN_M, PairSet, closest_distance, measure_pairs
 from ..params import join
+from ..tasks.base import check_joint_positions
 from ..trajectory import LineTrajectory
 from .base import Controller, register_controller
+from .exact_check import ExactDistanceCheck
 from .hard_rows import HardRows, RowSolver
 from .safe_qp_params import SafeQpParams, check_rates
 
@@ -30,23 +31,12 @@ if TYPE_CHECKING:
     from ..scene import Scene
     from ..state import Reference, State
 
-# Exact-distance backtracking: halvings of the step tried before the step becomes zero.
-_BACKTRACK_HALVINGS = 7
-# The exact check's floors, as fractions of the safety distance d_s (exact_safe_step): a step
-# keeps min(d, d_s / 2) less a second-order allowance, and never crosses d_s / 4. A floor that
-# shrank with the distance (min(d, d_s) / 2, halving tick after tick) let a box face ride a
-# corner's flat-face distance down to micrometres, which the linear rows cannot see; a floor
-# with no allowance cut to nothing the steps that slide along an obstacle inside it.
-EXACT_FLOOR_FRACTION = 0.5
-HARD_FLOOR_FRACTION = 0.25
 # The clearance ascent's step along its free direction, as a fraction of the distance to the
 # peak of the soft minimum's quadratic model there (ascent_gain). 0.5 removed a joint reversing
 # at full speed on every tick of an arm between two posts (a KUKA iiwa model); on the xArm's
 # random suites no success of safe_qp changed (clearances by at most 0.5 mm), nor the Panda
 # comparison's clearance.
 ASCENT_CURVATURE_FRACTION = 0.5
-# Exact distances are queried up to this (m); every requirement is far below it.
-_CHECK_CUTOFF_M = 1.0
 # A residual (m) below this is not worth a second QP when a row truncates the correction.
 _RESOLVE_RESIDUAL_M = 1e-9
 # The event a solve's path (RowSolution.path) is reported as.
@@ -100,8 +90,8 @@ class SafeQpController(Controller[SafeQpParams]):
       [0, 1] that keeps every row) and the QP solved again with its target moved by r.
     * Exact-distance backtracking: the command is t dq with the largest t in {1, 1/2, ...,
       1/64, 0} such that every pair keeps d(q + t dq) >= max(min(d(q), d_s / 2) - a(t),
-      f(d(q))) on its exact distance, f(d) = d_s / 4 for d >= d_s / 4 and d / 2 below,
-      a(t) = L (t sum |dq_i|)^2 / 2 the
+      f(d(q))) on its exact distance, f(d) = d_s / 4 for d >= d_s / 4 and d - |d| / 2
+      below (d / 2; in penetration 3 d / 2), a(t) = L (t sum |dq_i|)^2 / 2 the
       second-order part of any arm point's motion (checked for the pairs a travel bound
       cannot clear; :meth:`exact_safe_step`); t = 0 meets it, so no pair at or beyond d_s / 4
       ends a tick below it and d stays > 0 from any start with d > 0, whatever the rows'
@@ -124,12 +114,7 @@ class SafeQpController(Controller[SafeQpParams]):
     @classmethod
     def check_scene(cls, params: SafeQpParams, scene: Scene, dt: float, source: str, key: str) -> None:
         check_rates(params, dt, source, key)
-        if params.posture_target is not None and len(params.posture_target) != scene.nv:
-            raise ConfigError(
-                source,
-                join(key, "posture_target"),
-                f"expected {scene.nv} joint positions, got {len(params.posture_target)}",
-            )
+        check_joint_positions(params.posture_target, scene, source, join(key, "posture_target"))
 
     # -- set-up ------------------------------------------------------------------------------
 
@@ -169,21 +154,38 @@ class SafeQpController(Controller[SafeQpParams]):
         self.posture = np.asarray(q0 if p.posture_target is None else p.posture_target, dtype=float).copy()
         self.solver = RowSolver()
         self._data = mujoco.MjData(scene.model)  # for the predicted configuration q + dq
-        self._fromto = np.empty(6)
         self._accelerations: list[np.ndarray] = []
         self._eye = np.eye(scene.nv)
         self.last_rows = None
         self.last_clearance = math.inf
         self._closest: float | None = None
         self._reach_m = 0.0
-        self._lever_m = lever_bound_m(scene)
+        self.exact_check = ExactDistanceCheck(scene, p.safety_distance)
+        self._lever_m = self.exact_check.lever_m
         self.posture_map: ClearancePostureMap | None = None
         self._posture_table: dict[int, np.ndarray] = {}
-        # The map is tabulated along a segment: it serves line trajectories only.
-        if p.posture_map and isinstance(self.trajectory, LineTrajectory) and scene.obstacle_ids:
+        # The map is tabulated along a segment: it serves line trajectories only, of some length
+        # (PA = PB, a point to hold, has no parameter to tabulate along). It is solved
+        # for the obstacles where they stand at reset, so not where any has a motion law (the
+        # loop lists those in obstacle_velocities): a ball moving in would meet an arm pulled
+        # towards a posture that was best before it came (on a Sawyer model, 6 cm deep with
+        # the map, 5.1 cm clear without).
+        path = self.trajectory
+        if (
+            p.posture_map
+            and isinstance(path, LineTrajectory)
+            and np.any(path.pa != path.pb)
+            and scene.obstacle_ids
+            and not scene.obstacle_velocities
+        ):
             self.posture_map = ClearancePostureMap.build(
-                scene, self.trajectory.pa, self.trajectory.pb, q0, p.posture_map_points, p.posture_map_smoothness
+                scene, path.pa, path.pb, q0, p.posture_map_points, p.posture_map_smoothness
             )
+            # The reference is a known plan: the map's posture along it, q_m at every tick,
+            # tabulated at once like the reference itself.
+            keys = range(len(self._reference_table))
+            ahead = np.array([self._reference_at(key * self.dt + p.posture_map_lookahead) for key in keys])
+            self._posture_table = dict(zip(keys, self.posture_map.along(ahead)))
 
     # -- per tick ----------------------------------------------------------------------------
 
@@ -225,17 +227,17 @@ class SafeQpController(Controller[SafeQpParams]):
                 rate = rate + (self._posture_target(time + dt) - target) / dt
             step = step + dt * capped(rate, p.posture_map_speed)
         if p.clearance_gain > 0 and len(pairs):
-            value, grad = soft_min_gradient(pairs, p.clearance_sharpness)
-            self.last_clearance = value
-            step = step + dt * capped(self.ascent_gain(pairs, grad) * grad, p.clearance_speed)
+            soft = SoftMin.of(pairs, p.clearance_sharpness)
+            self.last_clearance = soft.value
+            step = step + dt * capped(self.ascent_gain(pairs, soft) * soft.gradient, p.clearance_speed)
         return np.asarray(step)
 
-    def ascent_gain(self, pairs: PairSet, grad: np.ndarray) -> float:
+    def ascent_gain(self, pairs: PairSet, soft: SoftMin) -> float:
         """k_c, lowered where one tick of the ascent would overshoot the soft minimum's peak:
 
             k = min(k_c, ASCENT_CURVATURE_FRACTION / (dt kappa)),
 
-        kappa = -f'' (m/rad^2, :func:`~qp_redundancy.control.clearance.soft_min_curvature`)
+        kappa = -f'' (m/rad^2, :meth:`~qp_redundancy.control.clearance.SoftMin.curvature`)
         along u, the ascent's direction in the null space of tracking, (I - J+ J) grad f
         normalised (the part of the step the QP lets through). With k dt kappa <= 1/2 the step
         dt k grad f moves the arm along u by at most half the distance f'(0) / kappa (rad) to
@@ -244,12 +246,12 @@ class SafeQpController(Controller[SafeQpParams]):
         reversing at full speed each tick while the end effector stays on the path)."""
         p = self.params
         kin = self.kinematics
-        J = kin.ee_jacobian()
+        J, grad = kin.ee_jacobian(), soft.gradient
         free = grad - J.T @ (kin.ee_gram_inverse() @ (J @ grad))
         norm = math.sqrt(float(free @ free))
         if not norm > 0.0:  # tracking leaves the ascent no free direction: nothing to overshoot along
             return p.clearance_gain
-        curvature = soft_min_curvature(pairs, p.clearance_sharpness, free / norm)
+        curvature = soft.curvature(pairs, free / norm)
         if curvature * p.clearance_gain * self.dt <= ASCENT_CURVATURE_FRACTION:
             return p.clearance_gain
         return ASCENT_CURVATURE_FRACTION / (curvature * self.dt)
@@ -296,60 +298,10 @@ class SafeQpController(Controller[SafeQpParams]):
         self._report(state, *event)
 
     def exact_safe_step(self, q: np.ndarray, dq: np.ndarray, pairs: PairSet) -> np.ndarray:
-        """The step t dq with the largest t in {1, 1/2, ..., 1/64, 0} that keeps every
-        arm-obstacle pair, on its exact distance at q + t dq, at
-
-            d(q + t dq) >= max(min(d(q), d_s / 2) - a(t),  f(d(q)))   (m),
-            a(t) = L (t sum_i |dq_i|)^2 / 2,   f(d) = d_s / 4 if d >= d_s / 4, else d / 2,
-
-        a(t) bounding the second-order part of any arm point's motion (each joint turns a
-        point at most L from its axis). The linear damper rows make t = 1 the rule; this
-        catches what their first-order model misses: curvature at full speed, which a(t)
-        lets through, so that a pair inside the margin can slide along an obstacle (the rows
-        hold its first-order rate at 0) instead of the step being cut to nothing; and, for
-        flat faces (an arm box against a box or a cylinder), a distance that turns from one
-        corner's to another's at first order, which it does not. t = 0 meets it, so no pair
-        at or beyond d_s / 4 ever ends a tick below it, one closer never loses more than half
-        its distance in a tick, and d stays > 0 from any start with d > 0.
-
-        No arm point moves by more than L sum_i |dq_i| (L from :func:`lever_bound_m`, m), so
-        a pair farther than d_s / 2 + L sum_i |dq_i| cannot fall below its requirement: only
-        the others are checked. Every pair not measured this tick is at least ``reach`` away;
-        when the step is longer than that allows, every unmeasured pair is checked too.
-        """
-        p = self.params
-        soft, hard = EXACT_FLOOR_FRACTION * p.safety_distance, HARD_FLOOR_FRACTION * p.safety_distance
-        travel = float(np.abs(dq).sum())
-        threshold = soft + self._lever_m * travel
-        close = pairs.distances < threshold
-        ids: list[tuple[int, int]] = [(int(a), int(b)) for a, b in pairs.geoms[close].tolist()]
-        distances = pairs.distances[close]
-        kept: list[float] = np.minimum(distances, soft).tolist()  # less the allowance a(t)
-        # Never crossed: d_s / 4, or for a pair already closer, half its distance.
-        lowest: list[float] = np.where(distances >= hard, hard, 0.5 * distances).tolist()
-        if self._reach_m < threshold:  # a long step: unmeasured pairs may matter too
-            known = {(int(a), int(b)) for a, b in pairs.geoms.tolist()}
-            for arm in self.scene.arm_geom_ids:
-                for obstacle in self.scene.obstacle_ids.values():
-                    if (int(arm), int(obstacle)) not in known:
-                        ids.append((int(arm), int(obstacle)))
-                        kept.append(soft)
-                        lowest.append(hard)
-        if not ids:
-            return dq
-        model, data, fromto = self.scene.model, self._data, self._fromto
-        t = 1.0
-        for _ in range(_BACKTRACK_HALVINGS):
-            allowance = 0.5 * self._lever_m * (t * travel) ** 2
-            data.qpos[:] = q + t * dq
-            mujoco.mj_kinematics(model, data)
-            if all(
-                mujoco.mj_geomDistance(model, data, a, b, _CHECK_CUTOFF_M, fromto) >= max(k - allowance, low)
-                for (a, b), k, low in zip(ids, kept, lowest)
-            ):
-                return t * dq
-            t *= 0.5
-        return np.zeros_like(dq)
+        """The step t dq that keeps every pair above its floor on its exact distance
+        (:class:`~qp_redundancy.control.controllers.exact_check.ExactDistanceCheck`), with
+        this tick's measuring range."""
+        return self.exact_check(q, dq, pairs, self._reach_m)
 
     def second_order_step(
         self,

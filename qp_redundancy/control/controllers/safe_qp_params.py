@@ -47,7 +47,8 @@ class SafeQpParams:
             q_map(s) = argmax min d over the configurations with the end effector at
             pa + s (pb - pa) (needs the trajectory handed over before the run), and pull q
             towards q_m = q_map(s(t + lookahead)), with its rate along the reference fed
-            forward, in the null space of tracking.
+            forward, in the null space of tracking. Not built when an obstacle has a motion
+            law (the map is solved for the obstacles where they stand at reset).
         posture_map_gain: k_m (1/s) of that pull.
         posture_map_feedforward: add the map posture's own rate q_m' (rad/s) along the
             reference to the pull, so that the arm follows the map without lag (use with

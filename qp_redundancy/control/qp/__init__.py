@@ -62,11 +62,13 @@ def check_backend(solver: str, settings: dict[str, object]) -> None:
         installed = ", ".join(sorted([*qpsolvers.available_solvers, *DIRECT_BACKENDS]))
         raise ConfigError("", "solver", f"expected an installed QP solver ({installed}), got {solver!r}")
     else:
-        _trial_solve(solver, settings)
+        check_qpsolvers_settings(solver, settings)
 
 
-def _trial_solve(solver: str, settings: dict[str, object]) -> None:
-    """A qpsolvers backend's settings: every number finite, and a trivial QP solved with them."""
+def check_qpsolvers_settings(solver: str, settings: dict[str, object]) -> None:
+    """Raise ConfigError (key ``solver_settings``, no source) unless the installed qpsolvers
+    backend ``solver`` takes ``settings``: every number finite, and a trivial QP solved with
+    them."""
     for key, value in settings.items():
         if isinstance(value, float) and not math.isfinite(value):
             raise ConfigError("", f"solver_settings.{key}", f"expected a finite number, got {value!r}")
@@ -98,5 +100,6 @@ __all__ = [
     "QpSolution",
     "QpsolversBackend",
     "check_backend",
+    "check_qpsolvers_settings",
     "make_backend",
 ]

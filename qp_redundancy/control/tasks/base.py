@@ -95,6 +95,21 @@ def check_gain(gain: float, dt: float, source: str, key: str) -> None:
         raise ConfigError(source, join(key, "gain"), f"expected gain * dt <= 1 (dt = {dt}), got {gain}")
 
 
+MAX_JOINT_TARGET_RAD = 100.0
+"""The largest joint position (rad) a posture target may name: far beyond any joint's range,
+and small enough that the errors built from it stay finite numbers."""
+
+
+def check_joint_positions(values: list[float] | None, scene: Scene, source: str, key: str) -> None:
+    """A posture target (rad): one entry per joint, each within +-MAX_JOINT_TARGET_RAD."""
+    if values is None:
+        return
+    if len(values) != scene.nv:
+        raise ConfigError(source, key, f"expected {scene.nv} joint positions, got {len(values)}")
+    if not all(abs(v) <= MAX_JOINT_TARGET_RAD for v in values):
+        raise ConfigError(source, key, f"expected joint positions within {MAX_JOINT_TARGET_RAD:g} rad, got {values}")
+
+
 def check_obstacle(scene: Scene, name: str, source: str, key: str) -> None:
     """The scene must have an obstacle called ``name``."""
     if name not in scene.obstacle_ids:

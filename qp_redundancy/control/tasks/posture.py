@@ -9,9 +9,8 @@ import mink
 import mujoco
 import numpy as np
 
-from ...errors import ConfigError
 from ..params import Gt, join
-from .base import BuildContext, TaskSpec, check_gain, register_task, unitless_gain
+from .base import BuildContext, TaskSpec, check_gain, check_joint_positions, register_task, unitless_gain
 
 if TYPE_CHECKING:
     from ..scene import Scene
@@ -61,7 +60,4 @@ class PostureSpec(TaskSpec):
 
     def check(self, scene: Scene, dt: float, source: str, key: str) -> None:
         check_gain(self.gain, dt, source, key)
-        if self.target is not None and len(self.target) != scene.nv:
-            raise ConfigError(
-                source, join(key, "target"), f"expected {scene.nv} joint positions, got {len(self.target)}"
-            )
+        check_joint_positions(self.target, scene, source, join(key, "target"))

@@ -120,10 +120,19 @@ def ee_position(model: mujoco.MjModel, site_id: int, q: ArrayLike) -> np.ndarray
     return np.asarray(data.site_xpos[site_id]).copy()
 
 
-def _int(raw: dict[str, Any], key: str, default: int | None, source: str, minimum: int, where: str = "") -> int:
+# Upper bounds: far beyond what the cost budget lets run, and refused before any scene is drawn.
+MAX_SCENES = 100_000
+MAX_FEASIBILITY = {"points": 1000, "starts": 100, "seed": 0}  # 0: no bound
+
+
+def _int(
+    raw: dict[str, Any], key: str, default: int | None, source: str, minimum: int, where: str = "", maximum: int = 0
+) -> int:
     value = raw.get(key, default)
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise ConfigError(source, f"{where}{key}", f"expected an integer >= {minimum}, got {value!r}")
+    if maximum and value > maximum:
+        raise ConfigError(source, f"{where}{key}", f"expected an integer <= {maximum}, got {value!r}")
     return value
 
 
@@ -135,7 +144,7 @@ def _feasibility(raw: Any, source: str) -> FeasibilitySettings | None:
     if not isinstance(raw, dict) or set(raw) - FEASIBILITY_KEYS:
         raise ConfigError(source, "feasibility", f"expected true, false or a mapping of {sorted(FEASIBILITY_KEYS)}")
     settings = FeasibilitySettings(
-        **{k: _int(raw, k, None, source, 1 if k != "seed" else 0, "feasibility.") for k in raw}
+        **{k: _int(raw, k, None, source, 1 if k != "seed" else 0, "feasibility.", MAX_FEASIBILITY[k]) for k in raw}
     )
     if settings.points < 2:
         raise ConfigError(source, "feasibility.points", "expected at least 2 points (PA and PB)")
@@ -181,7 +190,7 @@ def load_suite(path: str | Path, overrides: list[str] | None = None) -> Suite:
     )
     if suite.feasibility is not None and _path_type(base_raw) != "line":
         raise ConfigError(source, "feasibility", "the feasibility ceiling is computed for line paths only")
-    wanted = _int(raw, "scenes", None, source, 1)
+    wanted = _int(raw, "scenes", None, source, 1, maximum=MAX_SCENES)
     set_start = any(k == "trajectory.start" for k in [*settings, *suite.sampled_keys])
     index = 0
     while len(suite.scenes) < wanted:

@@ -19,7 +19,7 @@ from typing import Annotated, Any
 
 from ...control.controllers import Controller, parse_controller
 from ...control.motion import build_motion
-from ...control.params import Ge, Gt, OneOf, parse_dataclass, plain
+from ...control.params import Ge, Gt, Le, OneOf, parse_dataclass, plain
 from ...control.plant import substeps
 from ...control.robot import ObstacleSpec, RobotSpec
 from ...control.scene import Scene
@@ -29,7 +29,7 @@ from ..results.folders import check_plain_name
 from .checks import MAX_CHECKED_TICKS, check_motion_values, check_path, controller_body, scene_digest
 from .overrides import apply_overrides
 from .trajectory import TrajectoryConfig, check_trajectory, first_point
-from .yaml_io import read_yaml
+from .yaml_io import path_problem, read_yaml
 
 DATA = Path(__file__).resolve().parents[2] / "data"
 BUILTIN_EXPERIMENTS = DATA / "experiments"
@@ -45,7 +45,7 @@ class MotionConfig:
     velocity: list[float] | None = None
     axis: list[float] | None = None
     amplitude: Annotated[float, Ge(0.0)] = 0.0
-    frequency: Annotated[float, Ge(0.0)] = 0.0
+    frequency: Annotated[float, Ge(0.0), Le(1e3)] = 0.0
     phase: float = 0.0
     times: list[float] | None = None
     points: list[list[float]] | None = None
@@ -228,6 +228,9 @@ def experiment_from_dict(
     check_trajectory(experiment.trajectory, source)
     model_key = "robot.model" if experiment.robot is not None else "scene"
     model = experiment.robot.model if experiment.robot is not None else experiment.scene
+    problem = path_problem(model)
+    if problem is not None:
+        raise ConfigError(source, model_key, problem)
     experiment.scene_path = resolve_scene(model, config_dir or Path.cwd())
     for name, obstacle in experiment.obstacles.items():
         where = f"obstacles.{name}"
@@ -335,6 +338,8 @@ def find_config(path: str | Path) -> Path:
     ``path`` (reading it then reports it missing): a path into another folder that does not
     exist is never taken for a shipped experiment."""
     candidate = Path(path)
+    if path_problem(path) is not None:  # read_yaml refuses it in one line
+        return candidate
     if candidate.is_file():
         return candidate
     text = str(path).replace("\\", "/")

@@ -3,6 +3,7 @@ circle, validated, and the reference path it describes."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Annotated
 
@@ -98,8 +99,11 @@ def check_trajectory(t: TrajectoryConfig, source: str) -> None:
                 source, "trajectory.normal", f"expected a normal of length 1e-9 to {MAX_COORDINATE_M:g}, got {t.normal}"
             )
     for key, quats in (("orientation", [t.orientation]), ("orientations", t.orientations or [])):
-        if any(q is not None and not any(q) for q in quats):
-            raise ConfigError(source, f"trajectory.{key}", "expected non-zero quaternions (w, x, y, z)")
+        # Normalised where used: a norm far from 1 underflows or overflows on the way.
+        if any(q is not None and not 1e-6 <= math.hypot(*q) <= 1e6 for q in quats):
+            raise ConfigError(
+                source, f"trajectory.{key}", "expected quaternions (w, x, y, z) of length 1e-6 to 1e6 (1 is usual)"
+            )
 
 
 def build_trajectory(t: TrajectoryConfig, periods: int, arm_start: ArrayLike | None = None) -> Trajectory:

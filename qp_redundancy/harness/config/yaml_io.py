@@ -11,6 +11,7 @@ aliases (an "alias bomb" of a few hundred bytes would otherwise grow to gigabyte
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 from typing import Any
@@ -120,12 +121,43 @@ def parse_value(text: str) -> Any:
     return yaml_load(text)
 
 
+MAX_PATH_PART_BYTES = 255
+"""The longest file or folder name Linux file systems hold."""
+
+
+def path_problem(path: str | Path) -> str | None:
+    """Why the system would refuse to look ``path`` up (a NUL byte, or a part longer than
+    :data:`MAX_PATH_PART_BYTES`), in the words of an error message; None if it would not."""
+    text = str(path)
+    if "\0" in text:
+        return "expected a path without a NUL byte"
+    for part in Path(text).parts:
+        size = len(os.fsencode(part))
+        if size > MAX_PATH_PART_BYTES:
+            shown = part if len(part) <= 40 else f"{part[:37]}..."
+            return f"expected names of at most {MAX_PATH_PART_BYTES} bytes, got {shown!r} ({size} bytes)"
+    return None
+
+
+def shown_path(path: str | Path) -> str:
+    """``path`` as an error message names it: whole, or cut short (and NUL bytes escaped)
+    where the system would refuse it."""
+    text = str(path)
+    if path_problem(text) is None:
+        return text
+    text = text.replace("\0", "\\0")
+    return text if len(text) <= 80 else f"{text[:77]}..."
+
+
 def read_yaml(path: Path) -> Any:
     """The YAML document at ``path``.
 
     Raises:
         ConfigError: the file is missing, not text, or not valid YAML.
     """
+    problem = path_problem(path)
+    if problem is not None:
+        raise ConfigError(shown_path(path), "", problem)
     source = str(path)
     if not path.is_file():
         raise ConfigError(source, "", "file not found")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ctypes
+import os
 import signal
 import sys
 import time
@@ -20,6 +21,7 @@ _TERMINATE_GRACE_S = 2.0
 
 
 _busy = False  # whether this worker process is running a job (set by _run)
+_parent = 0  # the pid of the process that started this worker (set by die_with_parent)
 
 
 def _interrupted(signum: int, frame: object) -> None:
@@ -27,7 +29,12 @@ def _interrupted(signum: int, frame: object) -> None:
     its own clean-up sees and the pool hands back); an idle worker, waiting for its next job,
     ends by SystemExit, which unwinds like any exception (releasing the job queue's lock it
     may hold, which an immediate exit would leave taken for the other workers) but, unlike
-    KeyboardInterrupt there, prints no traceback."""
+    KeyboardInterrupt there, prints no traceback. A worker whose parent has died (the signal
+    is then the one :func:`die_with_parent` asked for) ends at once, busy or not: an
+    interrupted job would hand its result to a queue nobody reads and wait for the next one
+    for ever."""
+    if os.getppid() != _parent:  # the sweep itself is gone (killed): nobody can take a result
+        os._exit(128 + signum)
     if _busy:
         raise KeyboardInterrupt
     raise SystemExit(128 + signum)
@@ -37,6 +44,8 @@ def die_with_parent() -> None:
     """Worker start-up: on Linux, end this worker when the process that started it ends, even
     by SIGKILL, so that no worker outlives its sweep; SIGTERM and Ctrl-C end it as
     :func:`_interrupted` says."""
+    global _parent
+    _parent = os.getppid()
     if sys.platform.startswith("linux"):
         try:
             ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)

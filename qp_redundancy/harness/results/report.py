@@ -15,6 +15,7 @@ from typing import Any
 import yaml
 
 from ...errors import ResultsError
+from ..config.yaml_io import path_problem, shown_path
 from .files import write_atomic
 from .provenance import provenance_lines
 from .tables import definition_lines, event_lines, per_period_table, summary_table, trend_lines
@@ -103,6 +104,9 @@ def _benchmark_sections(folder: Path) -> list[str]:
 def render_report(folder: Path) -> str:
     """The text of ``folder``/report.md for a run folder (metrics.json) or a sweep folder."""
     folder = Path(folder)
+    problem = path_problem(folder)
+    if problem is not None:
+        raise ResultsError(f"{shown_path(folder)}: {problem}")
     if (folder / "metrics.json").is_file():
         document, read = folder / "metrics.json", _run_sections
     elif (folder / "sweep.json").is_file():
@@ -113,7 +117,7 @@ def render_report(folder: Path) -> str:
         raise ResultsError(f"{folder}: no metrics.json, sweep.json or benchmark.json: not a results folder")
     try:
         parts = read(folder)
-    except (OSError, ValueError, KeyError, TypeError, AttributeError, IndexError) as exc:
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, IndexError, RecursionError) as exc:
         # Truncated, empty ({}), or written by a version with other fields.
         raise ResultsError(
             f"{document}: damaged or written by another version ({type(exc).__name__}: {exc}); report not written"

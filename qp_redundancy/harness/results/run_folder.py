@@ -4,6 +4,7 @@ is now)."""
 
 from __future__ import annotations
 
+import errno
 import json
 from datetime import datetime, timezone
 from pathlib import Path
@@ -11,7 +12,7 @@ from typing import Any
 
 import mujoco
 
-from ...control.simulate import RunLog
+from ...control.simulate import RunLog, mujoco_warnings
 from .curves import RunCurves
 from .files import json_text, write_folder, write_timeseries
 from .plots import plot_periods, plot_runs
@@ -37,7 +38,10 @@ class StagedRun:
         """Write ``timeseries_<name>.csv`` (and, for the first run, the scene) and keep the
         curves and arrivals of ``log``, which the caller may then drop."""
         if self.curves is None:
-            mujoco.mj_saveModel(log.scene.model, str(self.staging / SCENE_FILE), None)
+            with mujoco_warnings() as warnings:  # MuJoCo's own, not a MUJOCO_LOG.TXT where the user is
+                mujoco.mj_saveModel(log.scene.model, str(self.staging / SCENE_FILE), None)
+            if warnings:  # a full disk: MuJoCo says so and writes nothing
+                raise OSError(errno.EIO, f"MuJoCo could not write it ({warnings[0]})", str(self.staging / SCENE_FILE))
             self.curves = RunCurves.starting_with(log)
         write_timeseries(self.staging / f"timeseries_{name}.csv", log)
         self.curves.add(name, log)
@@ -103,7 +107,7 @@ def describe_results(folder: Path) -> str | None:
                 document = json.loads(path.read_text())
                 what = document["config"]["name"] if kind == "run" else document["sweep"].get("name", folder.name)
                 count = f", {len(document['controllers'])} controller(s)" if kind == "run" else ""
-            except (ValueError, KeyError, TypeError, AttributeError):
+            except (ValueError, KeyError, TypeError, AttributeError, RecursionError):
                 what, count = "?", ""
             return f"{kind} '{what}' written {stamp}{count}"
     return None

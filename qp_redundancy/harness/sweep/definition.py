@@ -8,6 +8,7 @@ import functools
 import hashlib
 import itertools
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -103,6 +104,10 @@ def fixed_settings(raw: dict[str, Any], source: str) -> dict[str, Any]:
     return settings
 
 
+MAX_SWEEP_POINTS = 100_000
+"""The most points a study's grid may hold: far beyond any sweep the cost budget lets run."""
+
+
 def _expand_study(name: str, body: Any, source: str) -> Study:
     where = f"studies.{name}" if name else ""
     if not isinstance(body, dict) or not body:
@@ -134,6 +139,9 @@ def _expand_study(name: str, body: Any, source: str) -> Study:
         axes.append(list(zipped))
         count = next(iter(lengths.values()))
         factors.append([{key: zipped[key][i] for key in zipped} for i in range(count)])
+    size = math.prod(len(factor) for factor in factors)
+    if size > MAX_SWEEP_POINTS:  # counted before a single point is built
+        raise ConfigError(source, where or "grid", f"expected a grid of at most {MAX_SWEEP_POINTS} points, got {size}")
     points = (
         [dict(itertools.chain.from_iterable(d.items() for d in combo)) for combo in itertools.product(*factors)]
         if factors
