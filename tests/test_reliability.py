@@ -381,3 +381,36 @@ def test_an_interrupt_while_a_time_series_is_written_keeps_it_with_its_metrics(t
     document = json.loads((out / "metrics.json").read_text())
     assert document["partial"] and list(document["controllers"]) == ["pinv"]
     assert (out / "timeseries_pinv.csv").is_file()
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_the_finished_run_is_written_keeps_it_whole(tmp_path, monkeypatch, signum) -> None:
+    """Ctrl-C or SIGTERM while the plots and report of a finished run are drawn: the signal
+    waits until the folder is in place, then ends the command; the run is written whole
+    (it was lost, folder and all, when the signal arrived there)."""
+    from qp_redundancy.harness.results import run_folder
+
+    original = run_folder.StagedRun.finish
+
+    def interrupted_finish(self, *args, **kwargs):
+        signal.raise_signal(signum)  # delivered now unless held
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(run_folder.StagedRun, "finish", interrupted_finish)
+    config = tmp_path / "exp.yaml"
+    config.write_text(
+        yaml.safe_dump(
+            {
+                "name": "quick",
+                "scene": str(ROOT / "scenes" / "xarm7_obstacles.xml"),
+                "periods": 1,
+                "trajectory": {"leg_time": 0.2, "blend": 0.1},
+                "controllers": {"pinv": {"type": "pseudoinverse"}, "qp": {"type": "weighted_qp"}},
+            }
+        )
+    )
+    out = tmp_path / "out"
+    assert main(["run", str(config), "--out", str(out), "--quiet"]) == 128 + signum
+    document = json.loads((out / "metrics.json").read_text())
+    assert not document.get("partial") and list(document["controllers"]) == ["pinv", "qp"]
+    assert (out / "report.md").is_file() and (out / "ee_error.png").is_file()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import logging
 from collections.abc import Callable
@@ -192,19 +193,24 @@ def run_and_save(
         a tick (interrupted at once), and then nothing is written.
     """
     done: list[tuple[ExperimentResult, str]] = []
+    # From the end of the runs to the folder in place a signal waits (and is acted on after):
+    # a finished run is never lost to one arriving while the plots are drawn.
+    writing = contextlib.ExitStack()
 
     def fill(staging: Path) -> None:
         staged = StagedRun(staging)
         result = run_experiment(experiment, progress, on_run=staged.add)
         if not result.metrics:
             raise _NothingFinished
+        writing.enter_context(held_signals())
         if before_writing is not None:
             before_writing()
         summary = staged.finish(experiment.name, experiment.resolved(), result.metrics, result.interrupted, command)
         done.append((result, summary))
 
     try:
-        write_folder(out_dir, fill)
+        with writing:
+            write_folder(out_dir, fill)
     except _NothingFinished:
         return None
     return done[0]
