@@ -352,6 +352,20 @@ def _alive(pid: int) -> bool:
         return stat.read().split(")")[-1].split()[0] != "Z"
 
 
+def _two_controllers(folder: Path) -> Path:
+    """A short run of the law and the weighted QP, written to ``folder``/exp.yaml."""
+    config = folder / "exp.yaml"
+    controllers = {"pinv": {"type": "pseudoinverse"}, "qp": {"type": "weighted_qp"}}
+    scene = str(ROOT / "scenes" / "xarm7_obstacles.xml")
+    trajectory = {"leg_time": 0.2, "blend": 0.1}
+    config.write_text(
+        yaml.safe_dump(
+            {"name": "quick", "scene": scene, "periods": 1, "trajectory": trajectory, "controllers": controllers}
+        )
+    )
+    return config
+
+
 def test_an_interrupt_while_a_time_series_is_written_keeps_it_with_its_metrics(tmp_path, monkeypatch, capsys) -> None:
     """Ctrl-C arriving just as a controller's run is being saved: the partial results list
     that controller only with its time series (the signal waits for the write)."""
@@ -364,18 +378,7 @@ def test_an_interrupt_while_a_time_series_is_written_keeps_it_with_its_metrics(t
         original(self, name, log)
 
     monkeypatch.setattr(run_folder.StagedRun, "add", interrupted_add)
-    config = tmp_path / "exp.yaml"
-    config.write_text(
-        yaml.safe_dump(
-            {
-                "name": "quick",
-                "scene": str(ROOT / "scenes" / "xarm7_obstacles.xml"),
-                "periods": 1,
-                "trajectory": {"leg_time": 0.2, "blend": 0.1},
-                "controllers": {"pinv": {"type": "pseudoinverse"}, "qp": {"type": "weighted_qp"}},
-            }
-        )
-    )
+    config = _two_controllers(tmp_path)
     out = tmp_path / "out"
     assert main(["run", str(config), "--out", str(out), "--quiet"]) == 130
     document = json.loads((out / "metrics.json").read_text())
@@ -397,18 +400,7 @@ def test_a_signal_while_the_finished_run_is_written_keeps_it_whole(tmp_path, mon
         return original(self, *args, **kwargs)
 
     monkeypatch.setattr(run_folder.StagedRun, "finish", interrupted_finish)
-    config = tmp_path / "exp.yaml"
-    config.write_text(
-        yaml.safe_dump(
-            {
-                "name": "quick",
-                "scene": str(ROOT / "scenes" / "xarm7_obstacles.xml"),
-                "periods": 1,
-                "trajectory": {"leg_time": 0.2, "blend": 0.1},
-                "controllers": {"pinv": {"type": "pseudoinverse"}, "qp": {"type": "weighted_qp"}},
-            }
-        )
-    )
+    config = _two_controllers(tmp_path)
     out = tmp_path / "out"
     assert main(["run", str(config), "--out", str(out), "--quiet"]) == 128 + signum
     document = json.loads((out / "metrics.json").read_text())
