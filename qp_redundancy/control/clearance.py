@@ -86,12 +86,6 @@ class SoftMin:
         return self.sharpness_1_m * max(0.0, float(self.weights @ (rates * rates)) - mean * mean)
 
 
-def soft_min_gradient(pairs: PairSet, sharpness_1_m: float) -> tuple[float, np.ndarray]:
-    """(f, grad f) of :class:`SoftMin`: f = +inf and a zero gradient when there is no pair."""
-    soft = SoftMin.of(pairs, sharpness_1_m)
-    return soft.value, soft.gradient
-
-
 def _all_pairs(kinematics: Kinematics, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Every pair's distance (m) and gradient (m/rad) at ``q``, obstacle by obstacle."""
     kinematics.update(q)
@@ -246,21 +240,22 @@ class ClearancePostureMap:
 
     def parameter(self, p: np.ndarray) -> float:
         """The s in [0, 1] of the segment point closest to ``p`` (m)."""
-        axis = self.pb - self.pa
-        return float(np.clip((p - self.pa) @ axis / (axis @ axis), 0.0, 1.0))
+        return float(self._parameters(np.asarray(p, dtype=float)[None])[0])
 
     def __call__(self, s: float) -> np.ndarray:
         """Q(s) (rad), linear between the table's points."""
-        k = int(np.clip(np.searchsorted(self.s, s) - 1, 0, len(self.s) - 2))
-        w = (s - self.s[k]) / (self.s[k + 1] - self.s[k])
-        return np.asarray((1.0 - w) * self.configurations[k] + w * self.configurations[k + 1])
+        return self._postures(np.array([float(s)]))[0]
 
     def along(self, points: np.ndarray) -> np.ndarray:
-        """Q(s(p_k)) (rad) for every row p_k of ``points`` (m, shape (n, 3)) at once: the map's
-        posture at each point's own parameter, as ``map(map.parameter(p_k))`` gives it one
-        point at a time; shape (n, nv)."""
+        """Q(s(p_k)) (rad) for every row p_k of ``points`` (m, shape (n, 3)) at once, as
+        ``map(map.parameter(p_k))`` gives it one point at a time; shape (n, nv)."""
+        return self._postures(self._parameters(points))
+
+    def _parameters(self, points: np.ndarray) -> np.ndarray:
         axis = self.pb - self.pa
-        s = np.clip(((points - self.pa) * axis).sum(axis=1) / float(axis @ axis), 0.0, 1.0)
+        return np.clip(((points - self.pa) * axis).sum(axis=1) / float(axis @ axis), 0.0, 1.0)
+
+    def _postures(self, s: np.ndarray) -> np.ndarray:
         k = np.clip(np.searchsorted(self.s, s) - 1, 0, len(self.s) - 2)
         w = ((s - self.s[k]) / (self.s[k + 1] - self.s[k]))[:, None]
         return np.asarray((1.0 - w) * self.configurations[k] + w * self.configurations[k + 1])

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import qpsolvers
 
-from qp_redundancy.control.clearance import SoftMin, soft_min_gradient
+from qp_redundancy.control.clearance import SoftMin
 from qp_redundancy.control.controllers import PreviewQpController, SafeQpController
 from qp_redundancy.control.controllers.hard_rows import HardRows
 from qp_redundancy.control.limits import VelocityDamperLimit
@@ -119,7 +119,7 @@ def test_exact_check_keeps_every_pair_above_its_floor_less_only_a_second_order_a
         step = controller.exact_safe_step(q, dq, pairs)
         data.qpos[:] = q + step
         mujoco.mj_kinematics(scene.model, data)
-        allowance = 0.5 * controller._lever_m * float(np.abs(step).sum()) ** 2
+        allowance = 0.5 * controller.exact_check.lever_m * float(np.abs(step).sum()) ** 2
         for (arm, obstacle), before in zip(pairs.geoms.tolist(), pairs.distances.tolist()):
             after = mujoco.mj_geomDistance(scene.model, data, arm, obstacle, 1.0, fromto)
             lowest = hard if before >= hard else before - 0.5 * abs(before)
@@ -159,7 +159,7 @@ def test_a_pair_in_penetration_may_leave_and_goes_at_most_half_its_depth_deeper(
             step = controller.exact_safe_step(q, dq, pairs)
             data.qpos[:] = q + step
             mujoco.mj_kinematics(scene.model, data)
-            allowance = 0.5 * controller._lever_m * float(np.abs(step).sum()) ** 2
+            allowance = 0.5 * controller.exact_check.lever_m * float(np.abs(step).sum()) ** 2
             for (arm, obstacle), before in zip(pairs.geoms.tolist(), pairs.distances.tolist()):
                 if before < 0:
                     after = mujoco.mj_geomDistance(scene.model, data, arm, obstacle, 1.0, fromto)
@@ -268,7 +268,7 @@ def test_clearance_ascent_stops_short_of_the_kink_between_two_obstacles() -> Non
         pairs = PairSet(np.array([0.100, 0.1002]), np.array([rate * u, -rate * u]), np.zeros(2), np.zeros((2, 2), int))
         step = controller.secondary_step(pairs, q)  # posture pull 0 at q0, no map: the ascent alone
         before, after = soft_min(pairs.distances), soft_min(pairs.distances + pairs.gradients @ step)
-        _, grad = soft_min_gradient(pairs, beta)
+        grad = SoftMin.of(pairs, beta).gradient
         full = DT * controller.params.clearance_gain * grad
         overshoot = soft_min(pairs.distances + pairs.gradients @ full)
         assert after > before > overshoot, (rate, before, after, overshoot)

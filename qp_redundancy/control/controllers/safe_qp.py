@@ -161,7 +161,6 @@ class SafeQpController(Controller[SafeQpParams]):
         self._closest: float | None = None
         self._reach_m = 0.0
         self.exact_check = ExactDistanceCheck(scene, p.safety_distance)
-        self._lever_m = self.exact_check.lever_m
         self.posture_map: ClearancePostureMap | None = None
         self._posture_table: dict[int, np.ndarray] = {}
         # The map is tabulated along a segment: it serves line trajectories only, of some length

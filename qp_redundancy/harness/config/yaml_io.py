@@ -18,7 +18,7 @@ from typing import Any
 
 import yaml
 
-from ...errors import ConfigError
+from ...errors import ConfigError, one_line
 
 
 class _Loader(yaml.SafeLoader):
@@ -134,19 +134,14 @@ def path_problem(path: str | Path) -> str | None:
     for part in Path(text).parts:
         size = len(os.fsencode(part))
         if size > MAX_PATH_PART_BYTES:
-            shown = part if len(part) <= 40 else f"{part[:37]}..."
-            return f"expected names of at most {MAX_PATH_PART_BYTES} bytes, got {shown!r} ({size} bytes)"
+            return f"expected names of at most {MAX_PATH_PART_BYTES} bytes, got {one_line(part, 40)!r} ({size} bytes)"
     return None
 
 
 def shown_path(path: str | Path) -> str:
-    """``path`` as an error message names it: whole, or cut short (and NUL bytes escaped)
-    where the system would refuse it."""
-    text = str(path)
-    if path_problem(text) is None:
-        return text
-    text = text.replace("\0", "\\0")
-    return text if len(text) <= 80 else f"{text[:77]}..."
+    """``path`` as an error message names it: NUL bytes escaped, cut to 80 characters, so
+    that the reason after it fits in the error line's bound."""
+    return one_line(str(path).replace("\0", "\\0"), 80)
 
 
 def read_yaml(path: Path) -> Any:

@@ -29,7 +29,7 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from ...errors import ConfigError, ResultsError
+from ...errors import ConfigError, ResultsError, one_line
 
 MARKER = ".qp-redundancy-results"
 PREVIOUS = "previous"
@@ -102,8 +102,9 @@ def check_new_names(path: Path, what: str) -> None:
     only when the results are written."""
     for part in (path, *path.parents):
         if len(part.name.encode()) > MAX_NAME_BYTES:
-            shown = part.name if len(part.name) <= 40 else f"{part.name[:37]}..."
-            raise ResultsError(f"{path.parent}: the {what} name {shown!r} is longer than {MAX_NAME_BYTES} bytes")
+            raise ResultsError(
+                f"{path.parent}: the {what} name {one_line(part.name, 40)!r} is longer than {MAX_NAME_BYTES} bytes"
+            )
         try:
             if part.parent.exists():
                 return
