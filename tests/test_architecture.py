@@ -105,6 +105,47 @@ def test_every_type_is_registered_once_under_its_own_name() -> None:
     assert {"pseudoinverse", "weighted_qp", "hierarchical_qp"} <= set(CONTROLLER_TYPES)
 
 
+@pytest.mark.parametrize("type_name", sorted(CONTROLLER_TYPES))
+def test_every_controller_type_names_bad_input_from_python(type_name) -> None:
+    """A period that is not > 0, a start or state of the wrong size or not finite, and a
+    non-finite reference: one InputError naming what is wrong, never a NaN command or a numpy
+    error from inside the solve; and a good tick still gives a finite command."""
+    import dataclasses
+
+    import numpy as np
+
+    from qp_redundancy import InputError, Scene, State, build_controller
+    from tests.helpers import SCENE, report_trajectory
+
+    for dt in (0.0, -0.01, float("nan"), float("inf"), "fast"):
+        with pytest.raises(InputError, match="dt: expected a finite control period"):
+            build_controller({"type": type_name}, dt)
+    scene = Scene.load(SCENE)
+    trajectory = report_trajectory(1)
+    controller = build_controller({"type": type_name}, 0.01)
+    controller.attach_trajectory(trajectory)
+    with pytest.raises(InputError, match="call reset"):
+        controller(State(0, 0.0, scene.q0.copy()), trajectory(0.0))
+    for q0, words in (
+        (scene.q0[:3], "expected 7 joint positions"),
+        (np.full(7, np.nan), "expected finite joint positions"),
+    ):
+        with pytest.raises(InputError, match=f"q0: {words}"):
+            controller.reset(scene, q0)
+    controller.reset(scene, scene.q0.copy())
+    for q, words in (
+        (np.zeros(6), "expected 7 joint positions"),
+        (np.full(7, np.inf), "expected finite joint positions"),
+    ):
+        with pytest.raises(InputError, match=f"state.q: {words}"):
+            controller(State(0, 0.0, q), trajectory(0.0))
+    bad = dataclasses.replace(trajectory(0.0), position=np.array([0.6, np.nan, 0.2]))
+    with pytest.raises(InputError, match="reference.position: expected 3 finite coordinates"):
+        controller(State(0, 0.0, scene.q0.copy()), bad)
+    qdot = controller(State(0, 0.0, scene.q0.copy()), trajectory(0.0))
+    assert qdot.shape == (7,) and np.isfinite(qdot).all()
+
+
 PLUGIN = '''
 from dataclasses import dataclass
 from typing import Annotated

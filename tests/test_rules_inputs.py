@@ -296,6 +296,8 @@ def _box_scene(text: str) -> str:
         "posture_target_huge",
         "safe_posture_target_huge",
         "motion_frequency_huge",
+        "end_effector_offset_huge",
+        "sexagesimal_number",
     ],
 )
 def test_input_that_would_fail_later_is_refused_now(tmp_path, capsys, case) -> None:
@@ -421,9 +423,17 @@ def test_input_that_would_fail_later_is_refused_now(tmp_path, capsys, case) -> N
             ),
             [],
         ),
+        "end_effector_offset_huge": (
+            quick_config(robot={**robot, "end_effector": {"body": "link7", "offset": [0, 0, 1e300]}}),
+            [],
+        ),
+        # YAML 1.1 would read 1:30 as 90 s; here it is text, and a leg time must be a number.
+        "sexagesimal_number": (quick_config(), ["trajectory.leg_time=1:30"]),
     }
     config, sets = configs[case]
-    refused(capsys, tmp_path, config, sets)
+    err = refused(capsys, tmp_path, config, sets)
+    if case == "end_effector_offset_huge":
+        assert "robot.end_effector.offset[2]" in err, err
 
 
 def _jointless_model(folder) -> object:
@@ -743,6 +753,21 @@ def test_a_merge_of_a_mapping_that_itself_merges_is_no_duplicate(tmp_path, capsy
     assert yaml_load(text)["controllers"]["slow_qp"] == {"type": "safe_qp", "gain": 50, "clearance_gain": 20}
     err = refused(capsys, tmp_path, text="periods: 1\nperiods: 2\ncontrollers: {p: {type: pseudoinverse}}\n")
     assert "line 2" in err and "'periods' twice" in err
+
+
+def test_plain_scalars_read_as_yaml_1_2_core_schema() -> None:
+    """Only true/false are booleans, integers are decimal, no sexagesimal numbers or dates:
+    what YAML 1.1 would read otherwise (yes -> True, 1:30 -> 90, 010 -> 8) stays text or decimal."""
+    from qp_redundancy.harness.config.yaml_io import yaml_load
+
+    text = "a: yes\nb: 1:30\nc: 010\nd: 2026-12-22\ne: 1e-10\nf: 0x1F\ng: 0o17\n"
+    text += "h: True\ni: -.5\nj: .inf\nk: off\nl: 1_000\n"
+    values = yaml_load(text)
+    assert values == {
+        "a": "yes", "b": "1:30", "c": 10, "d": "2026-12-22", "e": 1e-10, "f": 31,
+        "g": 15, "h": True, "i": -0.5, "j": math.inf, "k": "off", "l": "1_000",
+    }  # fmt: skip
+    assert type(values["c"]) is int and type(values["e"]) is float
 
 
 def test_collision_geoms_null_is_the_default(tmp_path, capsys) -> None:

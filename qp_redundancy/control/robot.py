@@ -29,7 +29,7 @@ import mujoco
 import numpy as np
 
 from ..errors import SceneError
-from .params import Gt, OneOf, Required
+from .params import Ge, Gt, Le, OneOf, Required
 
 DECLARATION_PREFIX = "qp_redundancy."
 PRIMITIVE_GEOMS = {
@@ -48,17 +48,21 @@ SHAPES = {
     "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
     "box": mujoco.mjtGeom.mjGEOM_BOX,
 }
+# The largest end-effector offset coordinate (m) accepted: beyond any arm's tool, and far
+# below where a site position would overflow the kinematics (1e300 made every start pose fail).
+MAX_OFFSET_M = 100.0
 # Obstacles collide with the arm's geoms (contype=1, conaffinity=2 in the shipped models).
 OBSTACLE_CONTYPE, OBSTACLE_CONAFFINITY = 2, 1
 
 
 @dataclass
 class EndEffectorSpec:
-    """The end effector: a site of the model, or a point at ``offset`` (m, body frame) on a body."""
+    """The end effector: a site of the model, or a point at ``offset`` (m, body frame) on a body
+    (each coordinate within :data:`MAX_OFFSET_M`)."""
 
     site: str | None = None
     body: str | None = None
-    offset: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    offset: list[Annotated[float, Ge(-MAX_OFFSET_M), Le(MAX_OFFSET_M)]] = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
 
 @dataclass

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import abc
 import functools
+import math
 from typing import TYPE_CHECKING, Any, ClassVar, Generic, TypeVar
 
 import numpy as np
 
-from ...errors import ConfigError, InputError
+from ...errors import ConfigError, InputError, one_line
 from ..params import join, parse_dataclass
 from ..registry import Registry
 from ..state import Event
@@ -19,6 +20,7 @@ if TYPE_CHECKING:
     from ..state import Reference, State
 
 P = TypeVar("P")
+_ONES_3 = np.ones(3)
 
 
 class Controller(abc.ABC, Generic[P]):
@@ -48,7 +50,7 @@ class Controller(abc.ABC, Generic[P]):
             params = self.parse_params(kwargs, "<arguments>", "")
         elif kwargs:
             raise ConfigError("<arguments>", next(iter(kwargs)), "give either params or keyword arguments, not both")
-        self.dt = float(dt)
+        self.dt = check_period(dt)
         self.params: P = params
         self.events: list[Event] = []
 
@@ -86,18 +88,53 @@ class Controller(abc.ABC, Generic[P]):
         self.events.append(Event(state.tick, state.time, kind, message))
 
     def __init_subclass__(cls, **kwargs: Any):
+        # Every type's reset and tick check what they are handed first (a NaN in q would
+        # otherwise come back as a NaN command, or as a numpy error from deep inside a solve).
         super().__init_subclass__(**kwargs)
-        original = cls.__dict__.get("reset")
-        if original is None or getattr(original, "_marks_reset", False):
-            return
+        original_reset = cls.__dict__.get("reset")
+        if original_reset is not None and not getattr(original_reset, "_checks_input", False):
 
-        @functools.wraps(original)
-        def reset(self: Controller[Any], scene: Scene, q0: np.ndarray) -> None:
-            original(self, scene, q0)
-            self.__dict__["_was_reset"] = True
+            @functools.wraps(original_reset)
+            def reset(self: Controller[Any], scene: Scene, q0: np.ndarray) -> None:
+                original_reset(self, scene, check_joint_vector(q0, scene.nv, "q0"))
+                self.__dict__["_was_reset"] = True
+                self.__dict__["_ones"] = np.ones(scene.nv)
 
-        reset._marks_reset = True  # type: ignore[attr-defined]
-        cls.reset = reset  # type: ignore[method-assign]
+            reset._checks_input = True  # type: ignore[attr-defined]
+            cls.reset = reset  # type: ignore[method-assign]
+        original_call = cls.__dict__.get("__call__")
+        if original_call is not None and not getattr(original_call, "_checks_input", False):
+
+            @functools.wraps(original_call)
+            def call(self: Controller[Any], state: State, reference: Reference) -> np.ndarray:
+                q, position, ones = state.q, reference.position, self.__dict__.get("_ones")
+                # The common case in one dot product each (a sum is finite when every entry
+                # is, short of entries near 1e308): finite and of the right size.
+                if not (
+                    ones is not None
+                    and isinstance(q, np.ndarray)
+                    and q.shape == ones.shape
+                    and math.isfinite(ones.dot(q))
+                    and isinstance(position, np.ndarray)
+                    and position.shape == (3,)
+                    and math.isfinite(_ONES_3.dot(position))
+                ):
+                    self._check_tick_input(state, reference)
+                return original_call(self, state, reference)
+
+            call._checks_input = True  # type: ignore[attr-defined]
+            cls.__call__ = call  # type: ignore[method-assign]
+
+    def _check_tick_input(self, state: State, reference: Reference) -> None:
+        """Raise InputError naming what is wrong with a tick's state or reference."""
+        if not self.__dict__.get("_was_reset"):
+            raise NotResetError(f"{type(self).__name__}: call reset(scene, q0) before using the controller")
+        check_joint_vector(state.q, len(self.__dict__["_ones"]), "state.q")
+        position = np.asarray(reference.position, dtype=float) if np.shape(reference.position) == (3,) else None
+        if position is None or not np.isfinite(position).all():
+            raise InputError(
+                f"reference.position: expected 3 finite coordinates (m), got {one_line(reference.position, 80)}"
+            )
 
     def __getattr__(self, name: str) -> Any:
         # Reached only when normal lookup fails: what reset() builds, asked for before it ran.
@@ -108,6 +145,38 @@ class Controller(abc.ABC, Generic[P]):
 
 class NotResetError(InputError, AttributeError):
     """A controller was used before ``reset(scene, q0)`` prepared it."""
+
+
+def check_period(dt: object) -> float:
+    """``dt`` as the control period (s), which must be a finite number > 0.
+
+    Raises:
+        ConfigError: anything else (0 would divide every rate by zero; NaN, every command).
+    """
+    try:
+        value = float(dt)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        value = math.nan
+    if isinstance(dt, bool) or not (math.isfinite(value) and value > 0.0):
+        raise ConfigError("<arguments>", "dt", f"expected a finite control period > 0 (s), got {one_line(dt, 80)}")
+    return value
+
+
+def check_joint_vector(value: object, nv: int, what: str) -> np.ndarray:
+    """``value`` as ``nv`` finite joint positions (rad), a float array.
+
+    Raises:
+        InputError: another size, not numbers, or not finite; the message names ``what``.
+    """
+    try:
+        q = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{what}: expected {nv} joint positions (rad), got {one_line(value, 80)}") from None
+    if q.shape != (nv,):
+        raise InputError(f"{what}: expected {nv} joint positions (rad), got an array of shape {q.shape}")
+    if not np.isfinite(q).all():
+        raise InputError(f"{what}: expected finite joint positions (rad), got {one_line(q, 120)}")
+    return q
 
 
 CONTROLLER_TYPES: Registry[type[Controller[Any]]] = Registry("controller type", lambda cls: cls.type_name)

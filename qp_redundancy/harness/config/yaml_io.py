@@ -22,7 +22,7 @@ from ...errors import ConfigError, one_line
 
 
 class _Loader(yaml.SafeLoader):
-    """YAML 1.1 reads 1e-10 (no dot) as a string; here it is the number everyone means. A key
+    """Plain scalars read as YAML 1.2's core schema says (see :func:`_core_schema`). A key
     written twice in one mapping is an error (YAML says so; PyYAML keeps the last silently,
     which would drop a controller or a setting without a word); keys a merge (``<<``) brings
     may still be overridden."""
@@ -47,18 +47,55 @@ class _Loader(yaml.SafeLoader):
         return node
 
 
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(
-        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
-    |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
-    |[-+]?\.(?:inf|Inf|INF)
-    |\.(?:nan|NaN|NAN))$""",
-        re.X,
-    ),
-    list("-+0123456789."),
-)
+def _core_schema(loader: type[yaml.SafeLoader]) -> None:
+    """Plain scalars resolve as YAML 1.2's core schema reads them, not as YAML 1.1 does.
+
+    YAML 1.1 (PyYAML's default) reads ``yes``/``no``/``on``/``off`` as booleans, ``1:30`` as
+    the sexagesimal 90, ``010`` as octal 8, ``1_000`` as 1000 and ``2026-12-22`` as a date:
+    each is a value nobody writing a configuration means, read silently. Here only
+    ``true``/``false`` are booleans, integers are decimal (``0x``/``0o`` for hex and octal),
+    ``1e-10`` is a float, and everything else stays text, which the configuration's type
+    checks then name.
+    """
+    replaced = {
+        "tag:yaml.org,2002:bool",
+        "tag:yaml.org,2002:int",
+        "tag:yaml.org,2002:float",
+        "tag:yaml.org,2002:timestamp",
+    }
+    loader.yaml_implicit_resolvers = {
+        first: [(tag, regexp) for tag, regexp in resolvers if tag not in replaced]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+    loader.add_implicit_resolver(
+        "tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF")
+    )
+    loader.add_implicit_resolver(
+        "tag:yaml.org,2002:int", re.compile(r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$"), list("-+0123456789")
+    )
+    loader.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(
+            r"""^(?:[-+]?(?:[0-9]+)\.[0-9]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?(?:[0-9]+)(?:[eE][-+]?[0-9]+)
+        |[-+]?\.[0-9]+(?:[eE][-+]?[0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+            re.X,
+        ),
+        list("-+0123456789."),
+    )
+
+    def construct_int(self: yaml.SafeLoader, node: yaml.ScalarNode) -> int:
+        text = str(self.construct_scalar(node))
+        if text.startswith(("0o", "0x")):
+            return int(text[2:], 8 if text[1] == "o" else 16)
+        return int(text, 10)
+
+    loader.add_constructor("tag:yaml.org,2002:int", construct_int)
+
+
+_core_schema(_Loader)
 
 
 MAX_NODES = 200_000
