@@ -327,7 +327,7 @@ def _bench(args: argparse.Namespace) -> int:
     from .harness.results.files import json_text
 
     if args.json is not None and (args.json.suffix != ".json" or args.json.is_dir()):
-        raise ConfigError("--json", "--json", f"expected the name of a .json file, got {str(args.json)!r}")
+        raise ConfigError("command line", "--json", f"expected the name of a .json file, got {str(args.json)!r}")
     result = run_benchmark(args.config, args.ticks, memory=not args.skip_memory, components=args.components)
     print(format_benchmark(result))
     if args.json:

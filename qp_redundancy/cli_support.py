@@ -131,6 +131,6 @@ def check_engine(engine: str, address: str | None) -> None:
 def check_batch_options(args: argparse.Namespace) -> None:
     """--workers positive, --address only with --engine ray (sweep and benchmark)."""
     if args.workers is not None and args.workers < 1:
-        raise ConfigError("--workers", "--workers", f"expected a positive number of workers, got {args.workers}")
+        raise ConfigError("command line", "--workers", f"expected a positive number of workers, got {args.workers}")
     if args.address is not None and args.engine != "ray":
-        raise ConfigError("--address", "--address", "only meaningful with --engine ray")
+        raise ConfigError("command line", "--address", "only meaningful with --engine ray")

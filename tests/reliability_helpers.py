@@ -22,6 +22,8 @@ def quick_config(**changes: object) -> dict:
         "controllers": {"pinv": {"type": "pseudoinverse"}},
     }
     config.update(changes)
+    if "robot" in changes:  # the robot block's model is the scene
+        del config["scene"]
     return config
 
 

@@ -638,11 +638,31 @@ def test_report_and_render_refuse_what_they_cannot_read(tmp_path, capsys) -> Non
         for args in (["report", str(out)], ["render", str(out), "--frame", "0.1"]):
             code, err = run(args, capsys)
             assert code == 2 and err.count("\n") == 1, (args, err)
+    (out / "metrics.json").write_text(metrics.replace('"ticks": 61', '"ticks": NaN'))
+    code, err = run(["report", str(out)], capsys)
+    assert code == 2 and "NaN is not JSON" in err, err
     (out / "metrics.json").write_text(metrics)
-    for damage in ("", csv_text.splitlines()[0] + "\n", csv_text[: len(csv_text) // 2]):
-        (out / "timeseries_pinv.csv").write_text(damage)
-        code, err = run(["render", str(out), "--frame", "0.1"], capsys)
-        assert code == 2 and "timeseries_pinv.csv" in err, err
+    for damage in ("", csv_text.splitlines()[0] + "\n", csv_text[: len(csv_text) // 2], None):
+        if damage is None:
+            (out / "timeseries_pinv.csv").unlink()
+        else:
+            (out / "timeseries_pinv.csv").write_text(damage)
+        for args in (["render", str(out), "--frame", "0.1"], ["report", str(out)]):
+            code, err = run(args, capsys)
+            assert code == 2 and err.count("\n") == 1 and "timeseries_pinv.csv" in err, (args, err)
+    (out / "timeseries_pinv.csv").write_text(csv_text)
+    assert run(["report", str(out)], capsys)[0] == 0  # whole again
+    code, err = run(["render", str(out), "--frame", "100", "--out", str(tmp_path / "late.png")], capsys)
+    assert code == 2 and "--frame: expected a time within the run" in err and not (tmp_path / "late.png").exists()
+    scene = (out / "scene.mjb").read_bytes()
+    (out / "scene.mjb").write_bytes(scene[:1000])
+    code, err = run(["render", str(out), "--frame", "0.1", "--out", str(tmp_path / "f.png")], capsys)
+    assert code == 2 and err.count("\n") == 1 and "a damaged compiled model" in err and "WARNING" not in err, err
+    (out / "scene.mjb").write_bytes(scene)
+    (out / "metrics.json").unlink()
+    code, err = run(["replay", str(out)], capsys)  # the folder is named first, display or not
+    assert code == 2 and "no metrics.json" in err, err
+    (out / "metrics.json").write_text(metrics)
     for args in (
         ["--seconds", "-1"],
         ["--seconds", "nan"],
@@ -796,3 +816,156 @@ def test_a_results_file_the_disk_refuses_is_one_line_and_leaves_nothing(tmp_path
     assert code == 1 and err.count("\n") == 1 and "scene.mjb: MuJoCo could not write it" in err, err
     assert not out.exists() and not (tmp_path / "MUJOCO_LOG.TXT").exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out")]
+
+
+def _model_file(folder, name: str, joint: str = 'range="-3 3"', site: str = 'pos="0 0 0.3"') -> str:
+    """A one-joint arm with a capsule and a site, with the joint's and site's attributes given."""
+    path = folder / name
+    path.write_text(
+        '<mujoco><worldbody><body name="base"><joint name="j1" type="hinge" axis="0 0 1" '
+        f'{joint}/><geom name="g1" type="capsule" fromto="0 0 0 0 0 0.3" size="0.04"/>'
+        f'<site name="tip" {site}/></body></worldbody></mujoco>'
+    )
+    return str(path)
+
+
+@pytest.mark.parametrize(
+    "case",
+    [
+        "end_effector_site_and_body",
+        "start_keyframe_and_q",
+        "start_ik_false_alone",
+        "scene_and_robot",
+        "end_effector_on_the_world",
+        "end_effector_site_missing",
+        "joint_range_reversed",
+        "nan_in_the_model",
+        "model_is_a_folder",
+        "sphere_without_pos",
+        "box_with_two_sizes",
+        "cylinder_axis_zero",
+        "dt_longer_than_any_blend",
+        "collision_limit_inside_out",
+        "line_given_waypoints",
+        "waypoints_given_pa",
+        "solver_log_on",
+    ],
+)
+def test_bad_input_is_named_under_its_own_key(tmp_path, capsys, monkeypatch, case) -> None:
+    """One line, exit 2, nothing written, and the key blamed is the one that is wrong (not the
+    model, the scene or a neighbour); no MuJoCo warning line or MUJOCO_LOG.TXT on the way."""
+    monkeypatch.chdir(tmp_path)
+    robot = {"model": SCENE}
+    waypoints = ["trajectory.type=waypoints", "trajectory.points=[[0.6, -0.1, 0.2], [0.6, 0.1, 0.2]]"]
+    small = {"start": {"q": [0.5]}, "end_effector": {"site": "tip"}}
+    cases = {
+        "end_effector_site_and_body": (
+            quick_config(robot={**robot, "end_effector": {"site": "x", "body": "link7"}}),
+            [],
+            "robot.end_effector",
+        ),
+        "start_keyframe_and_q": (
+            quick_config(robot={**robot, "start": {"keyframe": "home", "q": [0] * 7}}),
+            [],
+            "robot.start",
+        ),
+        "start_ik_false_alone": (quick_config(robot={**robot, "start": {"ik": False}}), [], "robot.start"),
+        "scene_and_robot": ({**quick_config(robot=robot), "scene": SCENE}, [], "scene"),
+        "end_effector_on_the_world": (
+            quick_config(robot={**robot, "end_effector": {"body": "world"}}),
+            [],
+            "robot.end_effector",
+        ),
+        "end_effector_site_missing": (
+            quick_config(robot={**robot, "end_effector": {"site": "nosuch"}}),
+            [],
+            "robot.end_effector.site",
+        ),
+        "joint_range_reversed": (
+            quick_config(robot={"model": _model_file(tmp_path, "r.xml", joint='range="3 -3"'), **small}),
+            [],
+            "robot.model",
+        ),
+        "nan_in_the_model": (
+            quick_config(robot={"model": _model_file(tmp_path, "n.xml", site='pos="nan 0 0.3"'), **small}),
+            [],
+            "robot.model",
+        ),
+        "model_is_a_folder": (quick_config(robot={"model": str(tmp_path)}), [], "robot.model"),
+        "sphere_without_pos": (
+            quick_config(obstacles={"ball": {"shape": "sphere", "radius": 0.05}}),
+            [],
+            "obstacles.ball.pos",
+        ),
+        "box_with_two_sizes": (
+            quick_config(obstacles={"b": {"shape": "box", "pos": [1, 0, 0.4], "size": [0.1, 0.1]}}),
+            [],
+            "obstacles.b.size",
+        ),
+        "cylinder_axis_zero": (
+            quick_config(
+                obstacles={
+                    "c": {
+                        "shape": "cylinder",
+                        "pos": [1, 0, 0.4],
+                        "radius": 0.05,
+                        "half_height": 0.1,
+                        "axis": [0, 0, 0],
+                    }
+                }
+            ),
+            [],
+            "obstacles.c.axis",
+        ),
+        "dt_longer_than_any_blend": (quick_config(), ["dt=5"], ": dt:"),
+        "collision_limit_inside_out": (
+            quick_config(
+                controllers={
+                    "h": {
+                        "type": "hierarchical_qp",
+                        "collision_limit": {"min_distance": 0.2, "detection_distance": 0.1},
+                    }
+                }
+            ),
+            [],
+            "controllers.h.collision_limit.detection_distance",
+        ),
+        "line_given_waypoints": (quick_config(), ["trajectory.points=[[0, 0, 0], [1, 1, 1]]"], "trajectory.points"),
+        "waypoints_given_pa": (quick_config(), [*waypoints, "trajectory.pa=[0.6, 0, 0.3]"], "trajectory.pa"),
+        "solver_log_on": (
+            quick_config(controllers={"q": {"type": "weighted_qp", "solver_settings": {"verbose": True}}}),
+            [],
+            "controllers.q.solver_settings.verbose",
+        ),
+    }
+    config, sets, key = cases[case]
+    err = refused(capsys, tmp_path, config, sets)
+    assert f"{key}" in err and "WARNING" not in err, err
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+@pytest.mark.parametrize(
+    ("body", "key"),
+    [
+        ({"studies": {"../escaped": {"grid": {"controllers.pinv.k1": [100]}}}}, "studies"),  # a plot file's name
+        ({"studies": {"a/b": {"grid": {"controllers.pinv.k1": [100]}}}}, "studies"),
+        ({}, "studies"),
+        ({"studies": {"s": {"grid": {"controllers.pinv.k1": [100]}}}, "grid": {"periods": [1]}}, "grid"),
+        ({"grid": {"controllers.pinv.k1": [100], "controllers.p*.k1": [150]}}, "grid"),  # one key set twice
+        ({"base": "sweep.yaml", "grid": {"controllers.pinv.k1": [100]}}, "base"),  # itself, not an experiment
+    ],
+)
+def test_a_sweep_that_would_lose_or_misplace_something_is_refused(tmp_path, capsys, body, key) -> None:
+    write_config(tmp_path, quick_config(), "base.yaml")
+    path = tmp_path / "sweep.yaml"
+    path.write_text(yaml.safe_dump({"name": "s", "base": "base.yaml", **body}))
+    out = tmp_path / "results" / "out"
+    code, err = run(["sweep", str(path), "--out", str(out), "--workers", "1"], capsys)
+    assert code == 2 and err.count("\n") == 1 and f": {key}:" in err, err
+    assert not out.exists() and not list(tmp_path.rglob("*.png"))
+
+
+def test_a_benchmark_sampling_one_key_twice_is_refused(tmp_path, capsys) -> None:
+    sample = {"controllers.pinv.k1": {"uniform": [50, 100]}, "controllers.p*.k1": {"uniform": [100, 150]}}
+    err = refused_batch(capsys, tmp_path, "benchmark", {"sample": sample})
+    assert "both set controllers.pinv.k1" in err, err

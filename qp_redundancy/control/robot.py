@@ -131,16 +131,16 @@ def patterns(text: str) -> list[str]:
 def check_obstacle_shape(name: str, spec: ObstacleSpec) -> None:
     """Raise SceneError if a new obstacle lacks a dimension its shape needs."""
     if spec.pos is None or len(spec.pos) != 3:
-        raise SceneError(f"obstacle '{name}': a {spec.shape} needs pos with 3 coordinates")
+        raise SceneError(f"obstacles.{name}.pos: a {spec.shape} needs pos with 3 coordinates (m)")
     if spec.shape == "box":
         if spec.size is None or len(spec.size) != 3:
-            raise SceneError(f"obstacle '{name}': a box needs size with 3 half-sizes (m)")
+            raise SceneError(f"obstacles.{name}.size: a box needs size with 3 half-sizes (m)")
     elif spec.radius is None:
-        raise SceneError(f"obstacle '{name}': a {spec.shape} needs a radius (m)")
+        raise SceneError(f"obstacles.{name}.radius: a {spec.shape} needs a radius (m)")
     if spec.shape in ("cylinder", "capsule") and spec.half_height is None:
-        raise SceneError(f"obstacle '{name}': a {spec.shape} needs a half_height (m)")
+        raise SceneError(f"obstacles.{name}.half_height: a {spec.shape} needs a half_height (m)")
     if spec.axis is not None and (len(spec.axis) != 3 or not any(spec.axis)):
-        raise SceneError(f"obstacle '{name}': axis must be a non-zero 3-vector")
+        raise SceneError(f"obstacles.{name}.axis: expected a non-zero 3-vector")
 
 
 def add_obstacle(spec: mujoco.MjSpec, name: str, obstacle: ObstacleSpec) -> None:
@@ -160,6 +160,23 @@ def add_obstacle(spec: mujoco.MjSpec, name: str, obstacle: ObstacleSpec) -> None
         geom.quat = quat
     geom.contype, geom.conaffinity = OBSTACLE_CONTYPE, OBSTACLE_CONAFFINITY
     geom.rgba = [0.6, 0.6, 0.65, 1.0]
+
+
+def check_robot_spec(robot: RobotSpec) -> None:
+    """Raise SceneError where the robot block gives two answers to one question (one would
+    be dropped without a word): an end effector with both ``site`` and ``body``, a start
+    with more than one of ``keyframe``, ``q`` and ``ik: true``, or ``ik: false`` alone."""
+    end_effector, start = robot.end_effector, robot.start
+    if end_effector is not None and end_effector.site is not None and end_effector.body is not None:
+        raise SceneError("robot.end_effector: expected either site or body (with offset), not both")
+    if start is not None:
+        given = [
+            key for key, value in (("keyframe", start.keyframe), ("q", start.q), ("ik", start.ik or None)) if value
+        ]
+        if len(given) > 1:
+            raise SceneError(f"robot.start: expected one of keyframe, q or ik: true, got {' and '.join(given)}")
+        if not given:
+            raise SceneError("robot.start: expected one of keyframe, q or ik: true (or no start: the defaults)")
 
 
 def end_effector_site_name(end_effector: EndEffectorSpec) -> str:
@@ -275,10 +292,11 @@ def declared_obstacles(model: mujoco.MjModel, declared: Mapping[str, str]) -> di
 def check_obstacle_geom(model: mujoco.MjModel, name: str, gid: int) -> None:
     """Raise SceneError unless geom ``gid`` is a primitive of the world body (obstacles are
     moved by writing their world position)."""
+    geom = model.geom(gid).name
     if model.geom_bodyid[gid] != 0:
-        raise SceneError(f"obstacle geom '{name}' must belong to the worldbody")
+        raise SceneError(f"obstacle '{name}': its geom '{geom}' must belong to the worldbody")
     if int(model.geom_type[gid]) not in PRIMITIVE_GEOMS:
-        raise SceneError(f"obstacle geom '{name}' must be a sphere, capsule, cylinder, box or ellipsoid")
+        raise SceneError(f"obstacle '{name}': its geom '{geom}' must be a sphere, capsule, cylinder, box or ellipsoid")
 
 
 def solve_start_ik(model: mujoco.MjModel, site: int, target: np.ndarray, iterations: int = 500) -> np.ndarray:
@@ -319,6 +337,8 @@ def end_effector_site(model: mujoco.MjModel, end_effector: EndEffectorSpec | Non
     if end_effector is not None and end_effector.body is not None:
         name = end_effector_site_name(end_effector)
     elif end_effector is not None and end_effector.site is not None:
+        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, end_effector.site) < 0:
+            raise SceneError(f"robot.end_effector.site: the model has no site named '{end_effector.site}'")
         name = end_effector.site
     elif "end_effector.site" in declared:
         name = declared["end_effector.site"]

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import difflib
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -13,11 +14,14 @@ from numpy.typing import ArrayLike
 
 from ..errors import ConfigError, SceneError
 from .robot import (
+    EndEffectorSpec,
     ObstacleSpec,
     RobotSpec,
     add_end_effector_site,
     add_obstacle,
+    arm_bodies,
     check_obstacle_geom,
+    check_robot_spec,
     collision_geoms,
     declarations,
     declared_obstacles,
@@ -36,11 +40,41 @@ def joint_limits(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
     return lower, upper
 
 
+@contextmanager
+def mujoco_warnings() -> Iterator[list[str]]:
+    """MuJoCo's warnings during the block, collected into a list instead of printed and
+    appended to MUJOCO_LOG.TXT in the working folder (the previous handler is restored)."""
+    collected: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda message: collected.append(" ".join(str(message).split())))
+    try:
+        yield collected
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
+# The model's numbers that kinematics and distances read: a NaN in any (MuJoCo compiles an
+# MJCF holding one, with a warning) would make every tick's solve fail.
+_FINITE_FIELDS = (
+    "body_pos", "body_quat", "body_ipos", "body_iquat", "jnt_pos", "jnt_axis", "jnt_range", "geom_pos",
+    "geom_quat", "geom_size", "site_pos", "site_quat", "body_mass", "body_inertia", "dof_damping",
+    "dof_armature", "key_qpos", "qpos0",
+)  # fmt: skip
+
+
 def check_joint_types(model: mujoco.MjModel) -> None:
     """Raise SceneError for a joint other than a hinge or a slide (a free or ball joint makes
-    positions and velocities of different sizes, which no controller here handles)."""
+    positions and velocities of different sizes, which no controller here handles), for a
+    joint range whose lower end is above its upper end (MuJoCo leaves such a joint unlimited
+    without a word), and for a model number that is not finite."""
+    for name in _FINITE_FIELDS:
+        if not np.isfinite(getattr(model, name)).all():
+            raise SceneError(f"the model holds a value that is not finite (NaN or inf) in {name}")
     movable = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     for j in range(model.njnt):
+        lower, upper = model.jnt_range[j]
+        if lower > upper:
+            raise SceneError(f"joint '{model.joint(j).name or j}' has range [{lower:g}, {upper:g}]: lower above upper")
         if int(model.jnt_type[j]) not in movable:
             kind = mujoco.mjtJoint(int(model.jnt_type[j])).name.removeprefix("mjJNT_").lower()
             raise SceneError(
@@ -107,11 +141,31 @@ class Scene:
             SceneError: a missing file, a compile error, or a robot the model cannot serve.
         """
         path = Path(path)
+        if path.is_dir():
+            raise SceneError(f"expected a model file, got a folder: {path}")
         if not path.is_file():
             raise SceneError(f"scene file not found: {path}")
         obstacles = dict(obstacles or {})
         end_effector = robot.end_effector if robot is not None else None
         shaped = {n: o for n, o in obstacles.items() if o.shape is not None}
+        with mujoco_warnings() as warnings:
+            try:
+                model = cls._compile(path, end_effector, shaped)
+            except SceneError:
+                if warnings and path.suffix == ".mjb":  # e.g. "Truncated model file"
+                    raise SceneError(f"cannot read scene {path}: a damaged compiled model ({warnings[0]})") from None
+                raise
+        return cls.from_model(model, path, robot, obstacles, path_start)
+
+    @staticmethod
+    def _compile(
+        path: Path, end_effector: EndEffectorSpec | None, shaped: Mapping[str, ObstacleSpec]
+    ) -> mujoco.MjModel:
+        """The model of the file at ``path``, with the end-effector site and new obstacles added.
+
+        Raises:
+            SceneError: an MJCF or URDF MuJoCo does not compile, or a file that is no model.
+        """
         try:
             if path.suffix == ".mjb":  # a compiled model, as a results folder keeps it
                 # MuJoCo warns (and writes MUJOCO_LOG.TXT in the working folder) on a file
@@ -129,10 +183,12 @@ class Scene:
                 model = spec.compile()
             else:
                 model = mujoco.MjModel.from_xml_path(str(path))
+        except SceneError:
+            raise
         except ValueError as exc:  # MuJoCo reports XML and compile errors as ValueError.
             reason = " ".join(str(exc).split()) or "invalid MJCF"
             raise SceneError(f"cannot compile scene {path}: {reason}") from None
-        return cls.from_model(model, path, robot, obstacles, path_start)
+        return model
 
     @classmethod
     def from_model(
@@ -148,6 +204,7 @@ class Scene:
         robot = robot or RobotSpec(model=str(path))
         declared = declarations(model)
         try:
+            check_robot_spec(robot)
             check_joint_types(model)
             joints = robot_joints(model, robot.joints)
             arm = np.array(collision_geoms(model, robot.collision_geoms, joints, declared), dtype=int)
@@ -168,6 +225,9 @@ class Scene:
             if arm.size == 0:
                 raise SceneError("the robot has no collision geoms (set robot.collision_geoms)")
             site = end_effector_site(model, robot.end_effector, declared)
+            if int(model.site_bodyid[site]) not in arm_bodies(model, joints):
+                body = model.body(int(model.site_bodyid[site])).name
+                raise SceneError(f"robot.end_effector: its body '{body}' is not moved by any of the robot's joints")
             velocity_limits = None
             if robot.velocity_limits is not None:
                 if len(robot.velocity_limits) != model.nv:

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
@@ -16,7 +15,7 @@ from .kinematics import arm_obstacle_distances
 from .motion import Motion
 from .paths import Trajectory
 from .plant import PLANTS
-from .scene import Scene
+from .scene import Scene, mujoco_warnings
 from .state import Event, Reference, State
 
 # Distances are recorded in full up to this range (m); farther pairs are logged as it.
@@ -152,19 +151,6 @@ def simulate(
         return _run_loop(
             scene, controller, trajectory, dt, q, velocity_limit, motions, plant, warnings, on_progress, progress_every
         )
-
-
-@contextmanager
-def mujoco_warnings() -> Iterator[list[str]]:
-    """MuJoCo's warnings during the block, collected into a list instead of printed and
-    appended to MUJOCO_LOG.TXT in the working folder (the previous handler is restored)."""
-    collected: list[str] = []
-    previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(lambda message: collected.append(" ".join(str(message).split())))
-    try:
-        yield collected
-    finally:
-        mujoco.set_mju_user_warning(previous)
 
 
 def _run_loop(

@@ -100,6 +100,8 @@ def _scene_of(results: Path, experiment: Any) -> Scene:
         scene = Scene.load(stored, experiment.robot, experiment.obstacles, first_point(experiment.trajectory))
         apply_obstacle_config(experiment, scene)
     except (SceneError, ConfigError) as exc:
+        if str(exc).startswith("cannot read scene"):  # the file itself is damaged
+            raise ResultsError(str(exc)) from None
         raise ResultsError(f"{stored}: does not fit the recorded configuration ({exc})") from None
     return scene
 
@@ -117,6 +119,8 @@ def load_recordings(results: Path, controllers: Sequence[str] | None = None) -> 
         if unknown:
             raise ResultsError(f"{results}: no controller {', '.join(unknown)} (has: {', '.join(names)})")
         names = list(controllers)
+    if isinstance(config.get("robot"), dict):  # recorded before the robot's model stood alone
+        config.pop("scene", None)
     try:
         experiment = experiment_from_dict(config, str(results / "metrics.json"), results)
     except ConfigError as exc:
@@ -351,6 +355,11 @@ def render_frame(
         raise ConfigError("<arguments>", "at", f"expected a finite time >= 0 s, got {at!r}")
     out = check_render_out(out, results, "png")
     painter, recordings = _painter(results, controllers, width, height)
+    end = max(float(r.time[-1]) for r in recordings)
+    if at > end + 1e-9:
+        raise ConfigError(
+            "qp-redundancy render", "argument --frame", f"expected a time within the run (0 to {end:g} s), got {at:g}"
+        )
     frames = []
     for recording in recordings:
         tick = int(np.clip(np.searchsorted(recording.time, at - 1e-9), 0, len(recording.time) - 1))
@@ -365,7 +374,9 @@ def has_display() -> bool:
 
 
 def replay(results: Path, controller: str | None = None, speed: float = 1.0) -> None:
-    """Play a recorded run in MuJoCo's interactive viewer (needs a display)."""
+    """Play a recorded run in MuJoCo's interactive viewer (needs a display); the folder is
+    read first, so that bad input is named as such wherever the command runs."""
+    scene, recordings, _ = load_recordings(results, [controller] if controller else None)
     if not has_display():
         raise RenderError(
             "no display here (DISPLAY and WAYLAND_DISPLAY are unset): the viewer needs a desktop "
@@ -373,7 +384,6 @@ def replay(results: Path, controller: str | None = None, speed: float = 1.0) -> 
         )
     import mujoco.viewer
 
-    scene, recordings, _ = load_recordings(results, [controller] if controller else None)
     data = mujoco.MjData(scene.model)
     with mujoco.viewer.launch_passive(scene.model, data) as viewer:
         for recording in recordings:

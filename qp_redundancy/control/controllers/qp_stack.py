@@ -146,6 +146,14 @@ class QpController(Controller[Q], Generic[Q]):
             check_backend(params.solver, params.solver_settings)
         except ConfigError as exc:
             raise ConfigError(source, join(key, exc.key), exc.expected) from None
+        limit = params.collision_limit
+        if limit is not None and limit.detection_distance <= limit.min_distance:
+            # The bound would act only on pairs already inside it: a hard stop, not a margin.
+            raise ConfigError(
+                source,
+                join(key, "collision_limit.detection_distance"),
+                f"expected a value > min_distance ({limit.min_distance:g}), got {limit.detection_distance!r}",
+            )
         return params
 
     @classmethod

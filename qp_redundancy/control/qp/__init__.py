@@ -46,6 +46,7 @@ def check_backend(solver: str, settings: dict[str, object]) -> None:
     them (an unknown setting, or one that keeps the solver from that trivial answer, is
     refused), and every number finite."""
     checks = {"osqp": osqp_.check_settings, "daqp_exact": daqp_.check_settings}
+    _check_quiet(settings)
     if solver in checks:
         try:
             checks[solver](settings)
@@ -59,16 +60,28 @@ def check_backend(solver: str, settings: dict[str, object]) -> None:
         if settings:
             raise ConfigError("", "solver_settings", "quadprog_exact takes no settings")
     elif solver not in qpsolvers.available_solvers:
-        installed = ", ".join(sorted([*qpsolvers.available_solvers, *DIRECT_BACKENDS]))
+        installed = ", ".join(sorted({*qpsolvers.available_solvers, *DIRECT_BACKENDS}))
         raise ConfigError("", "solver", f"expected an installed QP solver ({installed}), got {solver!r}")
     else:
         check_qpsolvers_settings(solver, settings)
 
 
+def _check_quiet(settings: dict[str, object]) -> None:
+    """Raise ConfigError unless ``verbose`` is absent or false: a solver's log of every tick
+    (thousands of lines) would be mixed into the results the command prints."""
+    if settings.get("verbose", False) is not False:
+        raise ConfigError(
+            "",
+            "solver_settings.verbose",
+            f"expected false (the solver's log would mix with the results), got {settings['verbose']!r}",
+        )
+
+
 def check_qpsolvers_settings(solver: str, settings: dict[str, object]) -> None:
     """Raise ConfigError (key ``solver_settings``, no source) unless the installed qpsolvers
-    backend ``solver`` takes ``settings``: every number finite, and a trivial QP solved with
-    them."""
+    backend ``solver`` takes ``settings``: ``verbose`` false, every number finite, and a
+    trivial QP solved with them."""
+    _check_quiet(settings)
     for key, value in settings.items():
         if isinstance(value, float) and not math.isfinite(value):
             raise ConfigError("", f"solver_settings.{key}", f"expected a finite number, got {value!r}")

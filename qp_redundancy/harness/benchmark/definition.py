@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike
 
 from ..._version import __version__
 from ...errors import ConfigError
-from ..config import Experiment, apply_overrides, experiment_from_dict, set_path
+from ..config import Experiment, apply_overrides, experiment_from_dict, set_all, set_path
 from ..config.batch import read_batch_file
 from ..results.folders import check_plain_name
 from ..runner import build_scene
@@ -211,8 +211,7 @@ def _candidate(suite: Suite, fixed: list[str], index: int, set_start: bool) -> B
     values = draw(suite.distributions, suite.seed, index, suite.source)
     config = copy.deepcopy(suite.base_raw)
     label = f"{suite.source} [scene {index}]"
-    for key, value in values.items():
-        set_path(config, key, value, label)
+    set_all(config, values, label, "sample")
     # The start pose is screened here (rejected or kept, as the suite says), not refused.
     experiment = experiment_from_dict(config, label, suite.base_path.parent, check_start=False)
     scene = build_scene(experiment)

@@ -14,7 +14,7 @@ from .experiment import (
     load_experiment,
     params_from_kwargs,
 )
-from .overrides import apply_overrides, set_path
+from .overrides import apply_overrides, set_all, set_path
 from .yaml_io import parse_value, read_yaml, yaml_load
 
 __all__ = [
@@ -28,6 +28,7 @@ __all__ = [
     "apply_overrides",
     "builtin_experiments",
     "experiment_from_dict",
+    "set_all",
     "find_config",
     "load_experiment",
     "params_from_kwargs",

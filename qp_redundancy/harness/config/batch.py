@@ -34,4 +34,8 @@ def read_batch_file(path: Path, keys: set[str], expected: str) -> tuple[dict[str
     base_raw = read_yaml(base_path)
     if not isinstance(base_raw, dict):
         raise ConfigError(str(base_path), "", "expected a mapping of experiment keys")
+    if "base" in base_raw:
+        raise ConfigError(
+            source, "base", f"expected an experiment file, got {base_path} (a sweep or suite: it has a base)"
+        )
     return raw, base_path, base_raw

@@ -27,9 +27,10 @@ def check_path(experiment: Experiment, scene: Scene, source: str) -> float:
     tick long); returns its duration (s)."""
     t = experiment.trajectory
     if t.blend * t.leg_time < experiment.dt:
+        # Where no blend allowed (at most half a leg) is a tick long, dt is what is wrong.
         raise ConfigError(
             source,
-            "trajectory.blend",
+            "dt" if experiment.dt > 0.5 * t.leg_time else "trajectory.blend",
             f"expected blend * leg_time >= dt = {experiment.dt} s (each blend at least one tick), "
             f"got {t.blend} * {t.leg_time}",
         )

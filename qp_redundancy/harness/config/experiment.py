@@ -12,6 +12,7 @@ import difflib
 import importlib
 import importlib.util
 import math
+import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -127,6 +128,7 @@ class Experiment:
         out = plain(self)
         if self.robot is not None:
             out["robot"]["model"] = str(self.scene_path)
+            del out["scene"]  # the robot's model is the scene
         else:
             out.pop("robot")
         out["controllers"] = {name: _resolved_controller(c) for name, c in self.controllers.items()}
@@ -205,6 +207,16 @@ def _check_dynamic(experiment: Experiment, scene: Scene, source: str) -> None:
         raise ConfigError(source, "dt", f"{exc} for a dynamic run") from None
 
 
+_KEYED_MESSAGE = re.compile(r"(?:scene .*?: )?((?:robot|obstacles)\.[^:\s]+): (.*)")
+
+
+def _keyed(exc: SceneError, source: str, key: str) -> ConfigError:
+    """The scene's error under the key its message starts with (``robot.end_effector.site:
+    ...``), else under ``key``."""
+    match = _KEYED_MESSAGE.fullmatch(str(exc))
+    return ConfigError(source, match[1], match[2]) if match else ConfigError(source, key, str(exc))
+
+
 def experiment_from_dict(
     raw: Any, source: str = "<dict>", config_dir: Path | None = None, check_start: bool = True
 ) -> Experiment:
@@ -226,6 +238,10 @@ def experiment_from_dict(
     if not controllers_raw or not isinstance(controllers_raw, dict):
         raise ConfigError(source, "controllers", "expected a non-empty mapping of controller names to {type: ...}")
     check_trajectory(experiment.trajectory, source)
+    if experiment.robot is not None and "scene" in body:
+        raise ConfigError(
+            source, "scene", "expected either scene or a robot block (whose model is the scene), not both"
+        )
     model_key = "robot.model" if experiment.robot is not None else "scene"
     model = experiment.robot.model if experiment.robot is not None else experiment.scene
     problem = path_problem(model)
@@ -260,7 +276,7 @@ def experiment_from_dict(
     try:
         scene = load_scene(experiment)
     except SceneError as exc:
-        raise ConfigError(source, model_key, str(exc)) from None
+        raise _keyed(exc, source, model_key) from None
     except ConfigError as exc:  # the path's first point, built by the library, named here
         key = exc.key if exc.source != "<arguments>" or exc.key == "periods" else f"trajectory.{exc.key}"
         raise ConfigError(source, key, exc.expected) from None
@@ -289,7 +305,7 @@ def experiment_from_dict(
         if check_start:
             scene.check_start()
     except SceneError as exc:
-        raise ConfigError(source, "robot.start" if experiment.robot is not None else model_key, str(exc)) from None
+        raise _keyed(exc, source, "robot.start" if experiment.robot is not None else model_key) from None
     if experiment.simulation == "dynamic":
         _check_dynamic(experiment, scene, source)
     load_plugins(experiment.plugins, source, config_dir or Path.cwd())

@@ -13,8 +13,9 @@ from ...errors import ConfigError
 from .yaml_io import TreeError, parse_value
 
 
-def set_path(raw: dict[str, Any], path: str, value: Any, source: str) -> None:
-    """Set dotted ``path`` in a raw mapping to ``value``, creating missing mappings.
+def set_path(raw: dict[str, Any], path: str, value: Any, source: str) -> list[str]:
+    """Set dotted ``path`` in a raw mapping to ``value``, creating missing mappings; returns
+    the dotted keys it set (one per key a glob or braces expand to).
 
     A segment with glob characters (``controllers.*.k1``) applies to every existing key it
     matches; one with braces (``tasks.avoid_{red,green}.cost``) to each alternative, created
@@ -27,11 +28,12 @@ def set_path(raw: dict[str, Any], path: str, value: Any, source: str) -> None:
     parts = path.split(".")
     if not all(parts):
         raise ConfigError(source, path, "expected a dotted key with no empty part, e.g. controllers.qp.damping")
-    nodes = [raw]
+    nodes: list[tuple[str, dict[str, Any]]] = [("", raw)]
+    written: list[str] = []
     for i, part in enumerate(parts):
         last = i == len(parts) - 1
         following = []
-        for node in nodes:
+        for prefix, node in nodes:
             braces = re.fullmatch(r"(.*)\{([^{}]*)\}(.*)", part)
             if braces:
                 alternatives = braces[2].split(",")
@@ -49,14 +51,31 @@ def set_path(raw: dict[str, Any], path: str, value: Any, source: str) -> None:
             for key in keys:
                 if last:
                     node[key] = copy.deepcopy(value)
+                    written.append(f"{prefix}{key}")
                     continue
                 child = node.get(key)
                 if child is None:
                     child = node[key] = {}
                 if not isinstance(child, dict):
                     raise ConfigError(source, ".".join(parts[: i + 1]), f"is not a mapping, cannot set '{path}'")
-                following.append(child)
+                following.append((f"{prefix}{key}.", child))
         nodes = following
+    return written
+
+
+def set_all(raw: dict[str, Any], values: dict[str, Any], source: str, where: str) -> None:
+    """:func:`set_path` for every dotted key of ``values`` (a sweep point, a drawn scene).
+
+    Raises:
+        ConfigError: two of the keys (globs or braces expanded) set the same value: one of
+            them would be lost without a word (named by ``where``).
+    """
+    seen: dict[str, str] = {}
+    for path, value in values.items():
+        for key in set_path(raw, path, value, source):
+            if key in seen:
+                raise ConfigError(source, where, f"{seen[key]!r} and {path!r} both set {key}; give one of them")
+            seen[key] = path
 
 
 def apply_overrides(raw: dict[str, Any], overrides: list[str], source: str) -> dict[str, Any]:

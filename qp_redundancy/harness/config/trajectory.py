@@ -104,6 +104,28 @@ def check_trajectory(t: TrajectoryConfig, source: str) -> None:
             raise ConfigError(
                 source, f"trajectory.{key}", "expected quaternions (w, x, y, z) of length 1e-6 to 1e6 (1 is usual)"
             )
+    _check_keys_of_type(t, source)
+
+
+# The keys each path type reads besides type, leg_time, blend and start (where the first leg
+# begins; a benchmark sets it for every type).
+_KEYS_OF_TYPE = {
+    "line": ("pa", "pb"),
+    "waypoints": ("points", "periodic", "orientations"),
+    "circle": ("center", "radius", "normal", "start_angle", "orientation", "periodic"),
+}
+
+
+def _check_keys_of_type(t: TrajectoryConfig, source: str) -> None:
+    """Raise ConfigError for a key set away from its default that the path's type ignores
+    (it would be dropped without a word)."""
+    defaults = TrajectoryConfig()
+    for key in sorted({k for keys in _KEYS_OF_TYPE.values() for k in keys} - set(_KEYS_OF_TYPE[t.type])):
+        if getattr(t, key) != getattr(defaults, key):
+            owners = " and ".join(kind for kind, keys in _KEYS_OF_TYPE.items() if key in keys)
+            raise ConfigError(
+                source, f"trajectory.{key}", f"a {t.type} path does not use it (it is for {owners} paths)"
+            )
 
 
 def build_trajectory(t: TrajectoryConfig, periods: int, arm_start: ArrayLike | None = None) -> Trajectory:

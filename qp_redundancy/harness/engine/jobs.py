@@ -103,7 +103,7 @@ def _engine_stream(
         from .ray_ import ray_stream
 
         return ray_stream(worker, jobs, workers, address)
-    raise ConfigError("--engine", "--engine", f"expected one of {', '.join(ENGINES)}, got {engine!r}")
+    raise ConfigError("command line", "--engine", f"expected one of {', '.join(ENGINES)}, got {engine!r}")
 
 
 def run_jobs(

@@ -12,6 +12,7 @@ period, with the last period in full (:mod:`.curves` reduces each log to what is
 from __future__ import annotations
 
 import gc
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -325,7 +326,10 @@ def save_figure(fig: Any, path: Path) -> Path:
     path = Path(path)
     if fig.get_layout_engine() is None:
         fig.tight_layout()
-    with atomic_path(path) as temporary:
+    with atomic_path(path) as temporary, warnings.catch_warnings():
+        # Extreme axis ranges (a speed limit of 1e300 rad/s drawn as a line) leave no room for
+        # the layout; matplotlib then draws it as it can and says so on stderr.
+        warnings.filterwarnings("ignore", message=".*constrained_layout not applied", category=UserWarning)
         fig.savefig(temporary, dpi=110)
     plt.close(fig)
     # A figure's artists form reference cycles: collect them now, so that the next figure

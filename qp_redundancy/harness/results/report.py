@@ -42,9 +42,37 @@ def yaml_section(title: str, data: Any) -> list[str]:
     return [f"## {title}", "", "```yaml", yaml.safe_dump(data, sort_keys=False).strip(), "```", ""]
 
 
+def _strict(constant: str) -> float:
+    raise ValueError(f"{constant} is not JSON (the file is written with null for it)")
+
+
+def _check_timeseries(folder: Path, results: dict[str, Any]) -> None:
+    """Raise ResultsError unless every controller's time series is there whole: a header
+    line and one line per tick the metrics count, the last one ended."""
+    if not isinstance(results, dict) or not results:
+        raise ResultsError(f"{folder / 'metrics.json'}: no controller results; report not written")
+    for name, metrics in results.items():
+        path = folder / f"timeseries_{name}.csv"
+        try:
+            text = path.read_bytes()
+        except OSError:
+            raise ResultsError(f"{path}: missing; report not written") from None
+        lines = text.count(b"\n")
+        if not text:
+            raise ResultsError(f"{path}: empty; report not written")
+        if not text.startswith(b"t,"):
+            raise ResultsError(f"{path}: not a time series (its header does not start with t,); report not written")
+        if lines != int(metrics["ticks"]) + 1 or not text.endswith(b"\n"):
+            raise ResultsError(
+                f"{path}: {lines} lines where the metrics count {metrics['ticks']} ticks and a header "
+                "(truncated, or from another run); report not written"
+            )
+
+
 def _run_sections(folder: Path) -> list[str]:
-    document = json.loads((folder / "metrics.json").read_text())
+    document = json.loads((folder / "metrics.json").read_text(), parse_constant=_strict)
     results = document["controllers"]
+    _check_timeseries(folder, results)
     title = document["config"].get("name", folder.name) + (" (partial)" if document.get("partial") else "")
     parts = [f"# {title}", "", *provenance_lines(document.get("provenance")), "", summary_table(results), ""]
     parts += ["## What the figures are", "", *definition_lines(results), ""]
@@ -117,6 +145,8 @@ def render_report(folder: Path) -> str:
         raise ResultsError(f"{folder}: no metrics.json, sweep.json or benchmark.json: not a results folder")
     try:
         parts = read(folder)
+    except ResultsError:
+        raise
     except (OSError, ValueError, KeyError, TypeError, AttributeError, IndexError, RecursionError) as exc:
         # Truncated, empty ({}), or written by a version with other fields.
         raise ResultsError(

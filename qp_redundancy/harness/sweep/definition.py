@@ -15,7 +15,7 @@ from typing import Any
 
 from ..._version import __version__
 from ...errors import ConfigError
-from ..config import Experiment, apply_overrides, experiment_from_dict, set_path
+from ..config import Experiment, apply_overrides, experiment_from_dict, set_all, set_path
 from ..config.batch import read_batch_file
 from ..results.folders import check_plain_name
 
@@ -167,9 +167,19 @@ def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
         set_path(base_raw, str(key), value, source)
     apply_overrides(base_raw, overrides or [], source)
     if "studies" in raw:
+        extra = [key for key in sorted(STUDY_KEYS) if key in raw]
+        if extra:
+            raise ConfigError(
+                source, extra[0], "expected either studies or grid / zip / points at the top level, not both"
+            )
         if not isinstance(raw["studies"], dict) or not raw["studies"]:
             raise ConfigError(source, "studies", "expected a non-empty mapping of study names to grid / zip / points")
-        studies = [_expand_study(str(n), body, source) for n, body in raw["studies"].items()]
+        # A study's name names its plot file (sweep_<name>.png): a plain name, never a path.
+        studies = [
+            _expand_study(check_plain_name(n, source, "studies"), body, source) for n, body in raw["studies"].items()
+        ]
+    elif not any(key in raw for key in STUDY_KEYS):
+        raise ConfigError(source, "studies", "expected studies (names to grid / zip / points), or grid / zip / points")
     else:
         studies = [_expand_study("", {k: raw[k] for k in STUDY_KEYS if k in raw}, source)]
     name = check_plain_name(raw.get("name") or path.stem, source, "name")
@@ -177,8 +187,8 @@ def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
     for study in studies:
         for index, overrides_ in enumerate(study.points):
             point_raw = copy.deepcopy(base_raw)
-            for key, value in overrides_.items():
-                set_path(point_raw, key, value, source)
+            top = next((key for key in sorted(STUDY_KEYS) if key in raw), "grid")
+            set_all(point_raw, overrides_, source, f"studies.{study.name}" if "studies" in raw else top)
             label = f"{source} [{study.name} point {index + 1}: {_describe(overrides_)}]"
             experiment = experiment_from_dict(point_raw, label, base_path.parent)
             sweep.points.append(Point(study.name, index, overrides_, experiment, config_hash(experiment)))
