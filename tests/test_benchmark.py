@@ -255,6 +255,19 @@ def test_summary_counts_match_the_rows(tmp_path) -> None:
         assert low <= figures["success_rate"] <= high
 
 
+def test_scenes_drawn_alike_share_a_result_and_the_suite_is_whole(tmp_path) -> None:
+    """A degenerate range draws the same scene every time: one key, one run, and every scene
+    has its result (the summary is not marked partial)."""
+    suite = load_suite(
+        write_suite(tmp_path, scenes=3, sample={"obstacles.obstacle_red.radius": {"uniform": [0.05, 0.05]}})
+    )
+    assert len({scene.key for scene in suite.scenes}) == 1
+    outcome = run_benchmark(suite, tmp_path / "out", workers=1)
+    summary = summarise(outcome, scene_rows(outcome))
+    assert not summary["partial"] and summary["failed"] == 0
+    assert all(figures["n"] == 3 for figures in summary["controllers"].values())
+
+
 def test_the_command_exits_3_when_a_scene_failed_and_2_over_budget(tmp_path, monkeypatch, capsys) -> None:
     path = write_suite(tmp_path)
     crash_second_scene(load_suite(path), monkeypatch)

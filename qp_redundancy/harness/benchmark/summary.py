@@ -109,8 +109,10 @@ def summarise(outcome: BenchmarkOutcome, rows: list[dict[str, Any]]) -> dict[str
         "seed": suite.seed,
         "scenes": len(suite.scenes),
         "rejected": suite.rejected,
-        "failed": len(outcome.errors),
-        "partial": outcome.interrupted or len(outcome.results) + len(outcome.errors) < len(suite.scenes),
+        "failed": sum(scene.key in outcome.errors for scene in suite.scenes),
+        # By scene, not by result: scenes drawn alike share one result (one key).
+        "partial": outcome.interrupted
+        or any(scene.key not in outcome.results and scene.key not in outcome.errors for scene in suite.scenes),
         "controllers": controllers,
         "feasible": None
         if suite.feasibility is None
