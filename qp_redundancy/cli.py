@@ -24,12 +24,13 @@ from .cli_support import (
     caused_by_interrupt,
     check_batch_options,
     check_engine,
+    check_json_out,
     command_signals,
     interrupted,
     non_negative_time,
     positive,
 )
-from .errors import ConfigError, InputError, QpRedundancyError
+from .errors import InputError, QpRedundancyError
 from .harness.config import builtin_experiments, find_config, load_experiment
 
 
@@ -102,7 +103,7 @@ def _parser() -> argparse.ArgumentParser:
     bench = subcommand(commands, "bench", "time the controllers of an experiment (default: the comparison)")
     bench.add_argument("config", type=Path, nargs="?", default=Path("compare"), help="experiment YAML or name")
     bench.add_argument(
-        "--ticks", type=positive(int, "ticks"), default=None, help="ticks to time (default: the whole run)"
+        "--ticks", type=positive(int, "ticks"), default=None, help="ticks to time (default and at most: the whole run)"
     )
     bench.add_argument("--json", type=Path, default=None, help="also write every figure to this JSON file")
     bench.add_argument(
@@ -326,8 +327,7 @@ def _bench(args: argparse.Namespace) -> int:
     from .harness.results import write_atomic
     from .harness.results.files import json_text
 
-    if args.json is not None and (args.json.suffix != ".json" or args.json.is_dir()):
-        raise ConfigError("command line", "--json", f"expected the name of a .json file, got {str(args.json)!r}")
+    check_json_out(args.json)
     result = run_benchmark(args.config, args.ticks, memory=not args.skip_memory, components=args.components)
     print(format_benchmark(result))
     if args.json:

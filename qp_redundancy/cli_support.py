@@ -7,8 +7,11 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
+import os
 import signal
+import tempfile
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from types import FrameType
 from typing import Any, NoReturn
 
@@ -134,3 +137,27 @@ def check_batch_options(args: argparse.Namespace) -> None:
         raise ConfigError("command line", "--workers", f"expected a positive number of workers, got {args.workers}")
     if args.address is not None and args.engine != "ray":
         raise ConfigError("command line", "--address", "only meaningful with --engine ray")
+
+
+def check_json_out(path: Path | None) -> None:
+    """``bench --json``: a ``.json`` file name in a folder that exists and takes a file,
+    checked before the timing run (which takes minutes), not after it.
+
+    Raises:
+        ConfigError: anything else, naming the option.
+    """
+    if path is None:
+        return
+    problem = None
+    if path.suffix != ".json" or path.is_dir():
+        problem = f"expected the name of a .json file, got {str(path)!r}"
+    elif not path.parent.is_dir():
+        problem = f"expected a file in an existing folder, and {str(path.parent)!r} is none"
+    else:
+        try:  # tried for real: a read-only mount passes a permission check
+            with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}."):
+                pass
+        except OSError as exc:
+            problem = f"cannot write in {str(path.parent)!r} ({os.strerror(exc.errno) if exc.errno else exc})"
+    if problem is not None:
+        raise ConfigError("command line", "--json", problem)

@@ -139,9 +139,12 @@ def test_every_controller_type_names_bad_input_from_python(type_name) -> None:
     ):
         with pytest.raises(InputError, match=f"state.q: {words}"):
             controller(State(0, 0.0, q), trajectory(0.0))
-    bad = dataclasses.replace(trajectory(0.0), position=np.array([0.6, np.nan, 0.2]))
-    with pytest.raises(InputError, match="reference.position: expected 3 finite coordinates"):
-        controller(State(0, 0.0, scene.q0.copy()), bad)
+    for field in ("position", "velocity", "acceleration"):
+        bad = dataclasses.replace(trajectory(0.0), **{field: np.array([0.6, np.nan, 0.2])})
+        with pytest.raises(InputError, match=f"reference.{field}: expected 3 finite numbers"):
+            controller(State(0, 0.0, scene.q0.copy()), bad)
+    listed = dataclasses.replace(trajectory(0.0), position=list(trajectory(0.0).position))
+    assert np.isfinite(controller(State(0, 0.0, list(scene.q0)), listed)).all()  # lists are taken
     qdot = controller(State(0, 0.0, scene.q0.copy()), trajectory(0.0))
     assert qdot.shape == (7,) and np.isfinite(qdot).all()
 

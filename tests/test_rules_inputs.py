@@ -705,12 +705,15 @@ def test_a_bad_bench_config_exits_2(tmp_path, capsys) -> None:
 
 
 def test_the_python_api_raises_the_projects_own_errors(scene) -> None:
+    from qp_redundancy import Scene, circle_path, waypoint_path
     from qp_redundancy.control.controllers import PseudoinverseController, WeightedQpController
+    from qp_redundancy.control.motion import Waypoints
     from qp_redundancy.control.simulate import simulate
     from qp_redundancy.control.state import State
     from qp_redundancy.control.trajectory import LineTrajectory
 
     pa, pb = [0.617, -0.2, 0.199], [0.617, 0.2, 0.199]
+    line = LineTrajectory.for_periods(pa, pb, 0)
     bad_calls = [
         lambda: LineTrajectory.for_periods(pa, pb, 1, blend=0.9),
         lambda: LineTrajectory.for_periods(pa, pb, 1, leg_time=-1.0),
@@ -724,6 +727,25 @@ def test_the_python_api_raises_the_projects_own_errors(scene) -> None:
         lambda: simulate(scene, PseudoinverseController(0.01), LineTrajectory.for_periods(pa, pb, 0), 0.01, q0=[0.0]),
         lambda: WeightedQpController(0.01)(State(0, 0.0, scene.q0), LineTrajectory.for_periods(pa, pb, 0)(0.0)),
         lambda: PseudoinverseController(0.01, k1=-1),
+        *(
+            lambda v=v: simulate(scene, PseudoinverseController(0.01), line, 0.01, velocity_limit=v)
+            for v in (0.0, -1.0, float("nan"), "fast", np.ones(3))
+        ),
+        lambda: simulate(scene, PseudoinverseController(0.01), line, 0.01, progress_every=0),
+        lambda: simulate(scene, PseudoinverseController(0.01), line, 0.01, motions={"obstacle_red": None}),
+        lambda: simulate(scene, PseudoinverseController(0.01), line, "0.01"),
+        lambda: circle_path([0.5, 0, 0.3], float("nan"), [0, 0, 1], 0.0, 1.0, 0.1, 1),
+        lambda: circle_path([0.5, 0, 0.3], 0.1, [0, 0, 0], 0.0, 1.0, 0.1, 1),
+        lambda: circle_path([0.5, 0, 0.3], 0.1, [0, 0, 1], 0.0, 1.0, 0.1, 1.5),
+        lambda: waypoint_path([[0.5, 0, 0.3], [np.nan, 0, 0.3]], 1.0, 0.1, 1, True),
+        lambda: waypoint_path([[0.5, 0, 0.3]], 1.0, 0.1, 1, True),
+        lambda: waypoint_path([[0.5, 0, 0.3], [0.6, 0, 0.3]], 1.0, 0.1, 1, True, orientations=[[1, 0, 0, 0]]),
+        lambda: Waypoints(np.array([0.0, 2.0, 1.0]), np.zeros((3, 3))),
+        lambda: Scene.load(SCENE, obstacles={"obstacle_rde": {"radius": 0.1}}),
+        lambda: Scene.load(SCENE, obstacles={"obstacle_red": {"radius": float("nan")}}),
+        lambda: Scene.load(SCENE, obstacles={"obstacle_red": {"radiuss": 0.1}}),
+        lambda: Scene.load(SCENE, robot={"model": SCENE, "start": {"q": [float("nan")] * 7}}),
+        lambda: scene.apply_obstacles({"obstacle_red": {"radiuss": 0.1}}),
     ]
     for call in bad_calls:
         with pytest.raises(InputError) as info:
@@ -849,6 +871,7 @@ def _model_file(folder, name: str, joint: str = 'range="-3 3"', site: str = 'pos
         "line_given_waypoints",
         "waypoints_given_pa",
         "solver_log_on",
+        "pseudoinverse_gain_unstable",
     ],
 )
 def test_bad_input_is_named_under_its_own_key(tmp_path, capsys, monkeypatch, case) -> None:
@@ -937,6 +960,12 @@ def test_bad_input_is_named_under_its_own_key(tmp_path, capsys, monkeypatch, cas
             [],
             "controllers.q.solver_settings.verbose",
         ),
+        # k1 dt > 2: the error of each tick is more than minus the last one's.
+        "pseudoinverse_gain_unstable": (
+            quick_config(controllers={"p": {"type": "pseudoinverse", "k1": 1e6}}),
+            [],
+            "controllers.p.k1",
+        ),
     }
     config, sets, key = cases[case]
     err = refused(capsys, tmp_path, config, sets)
@@ -969,3 +998,54 @@ def test_a_benchmark_sampling_one_key_twice_is_refused(tmp_path, capsys) -> None
     sample = {"controllers.pinv.k1": {"uniform": [50, 100]}, "controllers.p*.k1": {"uniform": [100, 150]}}
     err = refused_batch(capsys, tmp_path, "benchmark", {"sample": sample})
     assert "both set controllers.pinv.k1" in err, err
+
+
+@pytest.mark.parametrize(
+    ("body", "key"),
+    [
+        ({"base": "nosuch.yaml"}, "base"),  # named under the suite's own key, not as a file of its own
+        ({"base": "."}, "base"),
+        ({"grid": {"trajectory.leg_time": [0.3], "trajectory": [{"leg_time": 0.4}]}}, "grid"),  # one inside the other
+        ({"studies": {"s": {"points": []}}}, "studies.s.points"),
+        ({"zip": {"controllers.pinv.k1": [1, 2], "controllers.pinv.k2": 5}}, "zip.controllers.pinv.k2"),
+        ({"grid": {"controllers.pinx.k1": [100]}}, "controllers.pinx.type"),  # a misspelt controller
+        ({"gird": {"controllers.pinv.k1": [100]}}, "gird"),
+    ],
+)
+def test_a_sweep_names_the_key_that_is_wrong(tmp_path, capsys, body, key) -> None:
+    write_config(tmp_path, quick_config(), "base.yaml")
+    path = tmp_path / "sweep.yaml"
+    path.write_text(yaml.safe_dump({"name": "s", "base": "base.yaml", **body}))
+    code, err = run(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "1"], capsys)
+    assert code == 2 and err.count("\n") == 1 and err.startswith(f"error: {path}") and f": {key}:" in err, err
+    assert not (tmp_path / "out").exists()
+    if key == "gird":
+        assert "did you mean 'grid'?" in err, err
+
+
+def test_a_benchmark_sampling_a_key_and_its_parent_is_refused(tmp_path, capsys) -> None:
+    sample = {"trajectory.leg_time": {"uniform": [0.3, 0.4]}, "trajectory": {"choice": [{"leg_time": 0.5}]}}
+    err = refused_batch(capsys, tmp_path, "benchmark", {"sample": sample})
+    assert "one inside the other" in err, err
+
+
+def test_small_draws_keep_their_significant_digits() -> None:
+    """Draws are rounded to 1e-6, or to 6 significant digits where that is finer: a damping
+    drawn from [1e-8, 4e-7] must not become 0."""
+    from qp_redundancy.harness.benchmark.sampling import draw, parse_distributions
+
+    laws = parse_distributions({"controllers.q.damping": {"uniform": [1e-8, 4e-7]}, "x": {"uniform": [0.5, 1.5]}}, "s")
+    for index in range(20):
+        values = draw(laws, 1, index)
+        assert 1e-8 <= values["controllers.q.damping"] <= 4e-7, values
+        assert values["x"] == round(values["x"], 6) and 0.5 <= values["x"] <= 1.5
+
+
+def test_bench_json_is_checked_before_the_timing_run(tmp_path, capsys) -> None:
+    config = write_config(tmp_path, quick_config(controllers={"pinv": {"type": "pseudoinverse"}, "qp": QP}))
+    (tmp_path / "afile").write_text("x")
+    for target in (tmp_path / "missing" / "b.json", tmp_path / "afile" / "b.json", tmp_path / "b.txt"):
+        start = time.perf_counter()
+        code, err = run(["bench", str(config), "--ticks", "50", "--skip-memory", "--json", str(target)], capsys)
+        assert code == 2 and err.count("\n") == 1 and "--json" in err, err
+        assert time.perf_counter() - start < 5 and not (tmp_path / "missing").exists()

@@ -8,6 +8,16 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import ConfigError
+
+
+def _vectors(law: str, **values: Any) -> None:
+    """Raise ConfigError unless every value is a finite 3-vector (one per point: shape (n, 3))."""
+    for name, value in values.items():
+        array = np.asarray(value, dtype=float)
+        if array.shape[-1:] != (3,) or not np.isfinite(array).all():
+            raise ConfigError("<arguments>", name, f"expected finite 3-vectors for a {law} motion, got {value!r}")
+
 
 class Motion(abc.ABC):
     """An obstacle's motion law: position (m) and velocity (m/s) at time t (s), world frame."""
@@ -26,6 +36,9 @@ class ConstantVelocity(Motion):
     start: np.ndarray
     rate: np.ndarray
 
+    def __post_init__(self) -> None:
+        _vectors("constant-velocity", start=self.start, rate=self.rate)
+
     def position(self, t: float) -> np.ndarray:
         return self.start + self.rate * t
 
@@ -43,6 +56,11 @@ class Sinusoid(Motion):
     frequency: float
     phase: float
 
+    def __post_init__(self) -> None:
+        _vectors("sinusoid", start=self.start, axis=self.axis)
+        if not all(np.isfinite([self.amplitude, self.frequency, self.phase])):
+            raise ConfigError("<arguments>", "amplitude", "expected a finite amplitude, frequency and phase")
+
     def position(self, t: float) -> np.ndarray:
         return self.start + self.axis * self.amplitude * np.sin(2 * np.pi * self.frequency * t + self.phase)
 
@@ -58,6 +76,18 @@ class Waypoints(Motion):
 
     times: np.ndarray
     points: np.ndarray
+
+    def __post_init__(self) -> None:
+        times = np.asarray(self.times, dtype=float)
+        if times.ndim != 1 or len(times) < 1 or not np.isfinite(times).all() or np.any(np.diff(times) <= 0):
+            raise ConfigError(
+                "<arguments>", "times", f"expected finite, strictly increasing times (s), got {self.times!r}"
+            )
+        if np.shape(self.points) != (len(times), 3):
+            raise ConfigError(
+                "<arguments>", "points", f"expected one 3-vector per time, got shape {np.shape(self.points)}"
+            )
+        _vectors("waypoints", points=self.points)
 
     def _segment(self, t: float) -> int:
         return int(np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 2))

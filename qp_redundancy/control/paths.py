@@ -20,7 +20,8 @@ import mink
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .trajectory import LegProfile, LineTrajectory, Sample
+from ..errors import ConfigError
+from .trajectory import MAX_COORDINATE_M, LegProfile, LineTrajectory, Sample
 
 
 @dataclass(frozen=True)
@@ -142,9 +143,32 @@ class PathTrajectory:
         return Sample(c, c_s * ds, c_ss * ds * ds + c_s * dds, orientation, angular_velocity)
 
 
-def _unit_quaternion(q: ArrayLike) -> np.ndarray:
-    q = np.asarray(q, dtype=float)
-    return q / np.linalg.norm(q)
+def _unit_quaternion(q: ArrayLike, name: str = "orientation") -> np.ndarray:
+    """``q`` (w, x, y, z) normalised; ConfigError unless 4 finite numbers of norm 1e-6 to 1e6."""
+    quat = _array(q, name, 4)
+    norm = float(np.linalg.norm(quat))
+    if not 1e-6 <= norm <= 1e6:
+        raise ConfigError("<arguments>", name, f"expected a quaternion (w, x, y, z) of norm 1e-6 to 1e6, got {q!r}")
+    return quat / norm
+
+
+def _array(value: object, name: str, size: int = 3) -> np.ndarray:
+    """``value`` as ``size`` finite numbers (coordinates within MAX_COORDINATE_M for points)."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        array = np.full(1, np.nan)
+    if array.shape != (size,) or not np.isfinite(array).all() or np.abs(array).max() > MAX_COORDINATE_M:
+        raise ConfigError(
+            "<arguments>", name, f"expected {size} finite numbers within {MAX_COORDINATE_M:g}, got {value!r}"
+        )
+    return array
+
+
+def _count(value: object, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ConfigError("<arguments>", name, f"expected a whole number >= 1, got {value!r}")
+    return int(value)
 
 
 def waypoint_path(
@@ -160,8 +184,18 @@ def waypoint_path(
     ``periods`` times if ``periodic``, else once. An approach leg from ``arm_start`` to P1
     comes first when the arm starts elsewhere (farther than 1 um). ``orientations`` (one per
     point, w x y z) are interpolated along each leg."""
-    pts = [np.asarray(p, dtype=float) for p in points]
-    quats = None if orientations is None else [_unit_quaternion(q) for q in orientations]
+    pts = [_array(p, f"points[{i}]") for i, p in enumerate(points)]
+    if len(pts) < 2:
+        raise ConfigError("<arguments>", "points", f"expected at least two waypoints, got {len(pts)}")
+    if orientations is not None and len(orientations) != len(pts):
+        raise ConfigError("<arguments>", "orientations", "expected one orientation per waypoint")
+    quats = (
+        None
+        if orientations is None
+        else [_unit_quaternion(q, f"orientations[{i}]") for i, q in enumerate(orientations)]
+    )
+    periods = _count(periods, "periods")
+    arm_start = None if arm_start is None else _array(arm_start, "arm_start")
     order = list(range(len(pts)))
     if periodic:
         order = (order[1:] + [0]) * periods
@@ -195,7 +229,18 @@ def circle_path(
     circle of ``radius`` (m) about ``center`` in the plane normal to ``normal``, from angle
     ``start_angle`` (rad, from the in-plane axis u = normalize(e x n), e the world axis least
     aligned with n), counter-clockwise about n; an approach leg from ``arm_start`` first."""
-    n = np.asarray(normal, dtype=float)
+    center, n = _array(center, "center"), _array(normal, "normal")
+    if not (isinstance(radius, (int, float)) and 0 < radius <= MAX_COORDINATE_M):
+        raise ConfigError(
+            "<arguments>", "radius", f"expected a radius > 0 within {MAX_COORDINATE_M:g} m, got {radius!r}"
+        )
+    if not (isinstance(start_angle, (int, float)) and np.isfinite(start_angle)):
+        raise ConfigError("<arguments>", "start_angle", f"expected a finite angle (rad), got {start_angle!r}")
+    if not float(np.abs(n).max()) >= 1e-9:
+        raise ConfigError("<arguments>", "normal", f"expected a non-zero normal, got {normal!r}")
+    laps = _count(laps, "laps")
+    arm_start = None if arm_start is None else _array(arm_start, "arm_start")
+    n = n / np.abs(n).max()  # to the order of 1 first: |(1e-200, 0, 0)| would underflow to 0
     n = n / np.linalg.norm(n)
     e = np.eye(3)[int(np.argmin(np.abs(n)))]
     u = np.cross(e, n)

@@ -365,6 +365,8 @@ def start_pose(
     if start is not None and start.q is not None:
         if len(start.q) != model.nq:
             raise SceneError(f"robot.start.q: expected {model.nq} joint positions, got {len(start.q)}")
+        if not np.isfinite(np.asarray(start.q, dtype=float)).all():
+            raise SceneError(f"robot.start.q: expected finite joint positions (rad), got {start.q}")
         return np.asarray(start.q, dtype=float)
     if keyframe is None and not (start is not None and start.ik) and model.nkey == 1:
         return model.key_qpos[0].copy()

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import ConfigError, SceneError
+from .params import parse_dataclass
 from .robot import (
     EndEffectorSpec,
     ObstacleSpec,
@@ -40,6 +41,22 @@ def joint_limits(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
     return lower, upper
 
 
+def _specs(robot: object, obstacles: object) -> tuple[RobotSpec | None, dict[str, ObstacleSpec]]:
+    """The robot and obstacle specs, plain mappings (as a configuration holds them) taken
+    too; ConfigError naming the argument for anything else."""
+    if robot is not None and not isinstance(robot, RobotSpec):
+        robot = parse_dataclass(RobotSpec, robot, "<arguments>", "robot")
+    if obstacles is not None and not isinstance(obstacles, Mapping):
+        raise ConfigError("<arguments>", "obstacles", f"expected a mapping of names to obstacles, got {obstacles!r}")
+    specs = {
+        str(name): spec
+        if isinstance(spec, ObstacleSpec)
+        else parse_dataclass(ObstacleSpec, spec, "<arguments>", f"obstacles.{name}")
+        for name, spec in (obstacles or {}).items()
+    }
+    return robot, specs
+
+
 @contextmanager
 def mujoco_warnings() -> Iterator[list[str]]:
     """MuJoCo's warnings during the block, collected into a list instead of printed and
@@ -62,7 +79,7 @@ _FINITE_FIELDS = (
 )  # fmt: skip
 
 
-def check_joint_types(model: mujoco.MjModel) -> None:
+def check_model(model: mujoco.MjModel) -> None:
     """Raise SceneError for a joint other than a hinge or a slide (a free or ball joint makes
     positions and velocities of different sizes, which no controller here handles), for a
     joint range whose lower end is above its upper end (MuJoCo leaves such a joint unlimited
@@ -141,6 +158,7 @@ class Scene:
             SceneError: a missing file, a compile error, or a robot the model cannot serve.
         """
         path = Path(path)
+        robot, obstacles = _specs(robot, obstacles)
         if path.is_dir():
             raise SceneError(f"expected a model file, got a folder: {path}")
         if not path.is_file():
@@ -155,7 +173,18 @@ class Scene:
                 if warnings and path.suffix == ".mjb":  # e.g. "Truncated model file"
                     raise SceneError(f"cannot read scene {path}: a damaged compiled model ({warnings[0]})") from None
                 raise
-        return cls.from_model(model, path, robot, obstacles, path_start)
+        scene = cls.from_model(model, path, robot, obstacles, path_start)
+        for name, obstacle in obstacles.items():  # overrides of obstacles the model has
+            if obstacle.shape is None and obstacle.geom is None:
+                if name not in scene.obstacle_ids:
+                    has = ", ".join(scene.obstacle_ids) or "none"
+                    hint = f"no obstacle of that name in the scene (or give shape or geom); scene has: {has}"
+                    raise SceneError(f"obstacles.{name}: {hint}")
+                try:
+                    scene.move_obstacle(name, obstacle.pos, obstacle.radius)
+                except ConfigError as exc:
+                    raise SceneError(f"{exc.key}: {exc.expected}") from None
+        return scene
 
     @staticmethod
     def _compile(
@@ -205,7 +234,7 @@ class Scene:
         declared = declarations(model)
         try:
             check_robot_spec(robot)
-            check_joint_types(model)
+            check_model(model)
             joints = robot_joints(model, robot.joints)
             arm = np.array(collision_geoms(model, robot.collision_geoms, joints, declared), dtype=int)
             found = declared_obstacles(model, declared)
@@ -318,7 +347,7 @@ class Scene:
             for g in (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_SPHERE)
         }
         if radius is not None and kind not in resizable:
-            raise SceneError(f"obstacle '{name}': only cylinders, capsules and spheres can be given a radius")
+            raise SceneError(f"obstacles.{name}.radius: only cylinders, capsules and spheres can be given a radius")
         self.version += 1
         if pos is not None:
             self.model.geom_pos[gid] = pos
@@ -338,6 +367,11 @@ class Scene:
     def apply_obstacles(self, overrides: Mapping[str, Mapping[str, object]]) -> None:
         """Apply ``{name: {"pos": [...], "radius": r}}`` overrides from a config."""
         for name, spec in overrides.items():
+            unknown = sorted(set(spec) - {"pos", "radius"})
+            if unknown:
+                raise ConfigError(
+                    "<arguments>", f"obstacles.{name}.{unknown[0]}", "unknown key; expected pos or radius"
+                )
             self.move_obstacle(name, spec.get("pos"), spec.get("radius"))  # type: ignore[arg-type]
 
     def joint_name(self, index: int) -> str:

@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 
 from ..errors import ConfigError
-from .controllers.base import Controller
+from .controllers.base import Controller, check_joint_vector, check_period
 from .kinematics import arm_obstacle_distances
 from .motion import Motion
 from .paths import Trajectory
@@ -136,11 +136,26 @@ def simulate(
         ConfigError: q0 not finite or of the wrong size, dt unlike the controller's, an
             unknown plant, or a scene the dynamic plant cannot drive.
     """
-    q = (scene.q0 if q0 is None else np.asarray(q0, dtype=float)).copy()
-    if q.shape != (scene.nv,) or not np.isfinite(q).all():
-        raise ConfigError("<arguments>", "q0", f"expected {scene.nv} finite joint positions, got {q}")
-    if not (np.isfinite(dt) and dt > 0) or abs(controller.dt - dt) > 1e-12 * dt:
+    q = (scene.q0 if q0 is None else check_joint_vector(q0, scene.nv, "q0")).copy()
+    dt = check_period(dt)
+    if abs(controller.dt - dt) > 1e-12 * dt:
         raise ConfigError("<arguments>", "dt", f"expected the controller's own dt = {controller.dt} s, got {dt}")
+    try:
+        limits = np.asarray(velocity_limit, dtype=float)
+    except (TypeError, ValueError):
+        limits = np.full(1, np.nan)
+    if limits.shape not in ((), (scene.nv,)) or not (np.isfinite(limits).all() and (limits > 0).all()):
+        raise ConfigError(
+            "<arguments>",
+            "velocity_limit",
+            f"expected one or {scene.nv} finite speeds > 0 (rad/s), got {velocity_limit!r}",
+        )
+    if isinstance(progress_every, bool) or not isinstance(progress_every, int) or progress_every < 1:
+        raise ConfigError(
+            "<arguments>", "progress_every", f"expected a whole number of ticks >= 1, got {progress_every!r}"
+        )
+    if not isinstance(motions, (dict, type(None))) or any(not isinstance(m, Motion) for m in (motions or {}).values()):
+        raise ConfigError("<arguments>", "motions", "expected a mapping of obstacle names to motion laws (Motion)")
     if plant not in PLANTS:
         raise ConfigError("<arguments>", "plant", f"expected one of {', '.join(PLANTS)}, got {plant!r}")
     motions = motions or {}

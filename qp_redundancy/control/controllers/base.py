@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import abc
+import dataclasses
 import functools
 import math
 from typing import TYPE_CHECKING, Any, ClassVar, Generic, TypeVar
@@ -107,7 +108,7 @@ class Controller(abc.ABC, Generic[P]):
 
             @functools.wraps(original_call)
             def call(self: Controller[Any], state: State, reference: Reference) -> np.ndarray:
-                q, position, ones = state.q, reference.position, self.__dict__.get("_ones")
+                q, ones = state.q, self.__dict__.get("_ones")
                 # The common case in one dot product each (a sum is finite when every entry
                 # is, short of entries near 1e308): finite and of the right size.
                 if not (
@@ -115,26 +116,33 @@ class Controller(abc.ABC, Generic[P]):
                     and isinstance(q, np.ndarray)
                     and q.shape == ones.shape
                     and math.isfinite(ones.dot(q))
-                    and isinstance(position, np.ndarray)
-                    and position.shape == (3,)
-                    and math.isfinite(_ONES_3.dot(position))
+                    and all(
+                        isinstance(v, np.ndarray) and v.shape == (3,) and math.isfinite(_ONES_3.dot(v))
+                        for v in (reference.position, reference.velocity, reference.acceleration)
+                    )
                 ):
-                    self._check_tick_input(state, reference)
+                    state, reference = self._checked_tick_input(state, reference)
                 return original_call(self, state, reference)
 
             call._checks_input = True  # type: ignore[attr-defined]
             cls.__call__ = call  # type: ignore[method-assign]
 
-    def _check_tick_input(self, state: State, reference: Reference) -> None:
-        """Raise InputError naming what is wrong with a tick's state or reference."""
+    def _checked_tick_input(self, state: State, reference: Reference) -> tuple[State, Reference]:
+        """The tick's state and reference with float arrays (lists are taken); InputError
+        naming what is wrong where they are not of the right size and finite."""
         if not self.__dict__.get("_was_reset"):
             raise NotResetError(f"{type(self).__name__}: call reset(scene, q0) before using the controller")
-        check_joint_vector(state.q, len(self.__dict__["_ones"]), "state.q")
-        position = np.asarray(reference.position, dtype=float) if np.shape(reference.position) == (3,) else None
-        if position is None or not np.isfinite(position).all():
-            raise InputError(
-                f"reference.position: expected 3 finite coordinates (m), got {one_line(reference.position, 80)}"
-            )
+        q = check_joint_vector(state.q, len(self.__dict__["_ones"]), "state.q")
+        vectors = {}
+        for name, unit in (("position", "m"), ("velocity", "m/s"), ("acceleration", "m/s^2")):
+            value = getattr(reference, name)
+            try:
+                vectors[name] = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                vectors[name] = np.full(1, np.nan)
+            if vectors[name].shape != (3,) or not np.isfinite(vectors[name]).all():
+                raise InputError(f"reference.{name}: expected 3 finite numbers ({unit}), got {one_line(value, 80)}")
+        return dataclasses.replace(state, q=q), dataclasses.replace(reference, **vectors)
 
     def __getattr__(self, name: str) -> Any:
         # Reached only when normal lookup fails: what reset() builds, asked for before it ran.
@@ -153,11 +161,9 @@ def check_period(dt: object) -> float:
     Raises:
         ConfigError: anything else (0 would divide every rate by zero; NaN, every command).
     """
-    try:
-        value = float(dt)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        value = math.nan
-    if isinstance(dt, bool) or not (math.isfinite(value) and value > 0.0):
+    number = isinstance(dt, (int, float, np.integer, np.floating)) and not isinstance(dt, bool)
+    value = float(dt) if number else math.nan  # type: ignore[arg-type]
+    if not (math.isfinite(value) and value > 0.0):
         raise ConfigError("<arguments>", "dt", f"expected a finite control period > 0 (s), got {one_line(dt, 80)}")
     return value
 

@@ -9,8 +9,9 @@ from typing import TYPE_CHECKING, Annotated
 import mink
 import numpy as np
 
+from ...errors import ConfigError
 from ..kinematics import Kinematics
-from ..params import Ge, OneOf
+from ..params import Ge, OneOf, join
 from ..tasks.base import AXES, CriterionPoints, check_criterion_points, criterion_points
 from .base import Controller, register_controller
 
@@ -70,6 +71,11 @@ class PseudoinverseController(Controller[PseudoinverseParams]):
 
     @classmethod
     def check_scene(cls, params: PseudoinverseParams, scene: Scene, dt: float, source: str, key: str) -> None:
+        # The tracking error of one tick is (1 - k1 dt) times the last one's: past 2 it grows.
+        if params.k1 * dt > 2.0:
+            raise ConfigError(
+                source, join(key, "k1"), f"expected k1 * dt <= 2 (stable tracking; dt = {dt:g} s), got {params.k1!r}"
+            )
         if params.k2 or params.k3:
             check_criterion_points(scene, params.frames, params.obstacles, source, key)
 

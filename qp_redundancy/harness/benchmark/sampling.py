@@ -156,13 +156,17 @@ def parse_distributions(raw: Any, source: str) -> list[Distribution]:
 
 
 def _plain(value: Any) -> Any:
-    """NumPy draws as plain Python numbers (lists for vectors), rounded to 1e-6 (a number too
-    large for that has no fraction to round)."""
+    """NumPy draws as plain Python numbers (lists for vectors), rounded to 1e-6, or to
+    :data:`DECIMALS` significant digits where that is finer (below 1e-3: a damping of 1e-8
+    must not become 0); a number too large for either has no fraction to round."""
     array = np.asarray(value)
     if array.dtype.kind == "f":
         with np.errstate(over="ignore", invalid="ignore"):
             rounded = np.round(array, DECIMALS)
         array = np.where(np.isfinite(rounded), rounded, array)
+        exact = np.asarray(value, dtype=float)
+        significant = np.vectorize(lambda v: float(f"{v:.{DECIMALS}g}"), otypes=[float])(exact)
+        array = np.where((np.abs(exact) < 1e-3) & (exact != 0), significant, array)
         return [float(v) for v in array] if array.ndim else float(array)
     return value
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from ...control.params import unknown_key
 from ...errors import ConfigError
 from .yaml_io import read_yaml
 
@@ -27,10 +28,13 @@ def read_batch_file(path: Path, keys: set[str], expected: str) -> tuple[dict[str
         raise ConfigError(source, "", f"expected a mapping with {expected}")
     for key in raw:
         if key not in keys:
-            raise ConfigError(source, str(key), f"unknown key; expected one of {', '.join(sorted(keys))}")
+            raise unknown_key(source, "", str(key), sorted(keys))
     if not isinstance(raw.get("base"), str):
         raise ConfigError(source, "base", "expected the path of a base experiment file")
     base_path = Path(raw["base"]) if Path(raw["base"]).is_absolute() else path.parent / raw["base"]
+    if not base_path.is_file():
+        found = "a folder" if base_path.is_dir() else "no such file"
+        raise ConfigError(source, "base", f"expected an experiment file, got {found}: {base_path}")
     base_raw = read_yaml(base_path)
     if not isinstance(base_raw, dict):
         raise ConfigError(str(base_path), "", "expected a mapping of experiment keys")

@@ -312,6 +312,15 @@ def experiment_from_dict(
     for name, body_ in controllers_raw.items():
         key = f"controllers.{name}"
         check_plain_name(name, source, key)
+        if isinstance(body_, dict) and body_.get("type") is None:  # e.g. --set controllers.typo.k1=1
+            others = ", ".join(
+                n for n, b in controllers_raw.items() if isinstance(b, dict) and b.get("type") is not None
+            )
+            raise ConfigError(
+                source,
+                f"{key}.type",
+                f"expected a controller type (a misspelt name? the controllers here: {others or 'none'})",
+            )
         cls, params = parse_controller(controller_body(body_, experiment), source, key)
         params = cls.bind_scene(params, scene, source, key)
         cls.check_scene(params, scene, experiment.dt, source, key)

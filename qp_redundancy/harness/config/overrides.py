@@ -73,8 +73,11 @@ def set_all(raw: dict[str, Any], values: dict[str, Any], source: str, where: str
     seen: dict[str, str] = {}
     for path, value in values.items():
         for key in set_path(raw, path, value, source):
-            if key in seen:
-                raise ConfigError(source, where, f"{seen[key]!r} and {path!r} both set {key}; give one of them")
+            # The same key, or one inside the other (trajectory and trajectory.leg_time).
+            clash = next((k for k in seen if k == key or k.startswith(f"{key}.") or key.startswith(f"{k}.")), None)
+            if clash is not None:
+                both = f"both set {key}" if clash == key else f"set {clash} and {key}, one inside the other"
+                raise ConfigError(source, where, f"{seen[clash]!r} and {path!r} {both}; give one of them")
             seen[key] = path
 
 

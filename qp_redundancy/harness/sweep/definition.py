@@ -131,7 +131,10 @@ def _expand_study(name: str, body: Any, source: str) -> Study:
     if not isinstance(zipped, dict):
         raise ConfigError(source, f"{where}.zip".strip("."), "expected a mapping of dotted keys to equal-length lists")
     if zipped:
-        lengths = {key: len(v) if isinstance(v, list) else -1 for key, v in zipped.items()}
+        scalar = next((key for key, v in zipped.items() if not isinstance(v, list)), None)
+        if scalar is not None:
+            raise ConfigError(source, f"{where}.zip.{scalar}".strip("."), "expected a list of values")
+        lengths = {key: len(v) for key, v in zipped.items()}
         if min(lengths.values()) < 1 or len(set(lengths.values())) != 1:
             raise ConfigError(
                 source, f"{where}.zip".strip("."), f"expected non-empty lists of one length, got {lengths}"
@@ -154,7 +157,8 @@ def _expand_study(name: str, body: Any, source: str) -> Study:
         )
     points += [dict(p) for p in explicit]
     if not points:
-        raise ConfigError(source, where or "grid", "the study has no points")
+        given = next((key for key in ("grid", "zip", "points") if key in body), "grid")
+        raise ConfigError(source, f"{where}.{given}".strip("."), "the study has no points")
     return Study(name or "sweep", axes, points)
 
 
