@@ -704,6 +704,14 @@ def test_a_bad_bench_config_exits_2(tmp_path, capsys) -> None:
     assert code == 2, err
 
 
+def reset_pinv(scene):
+    from qp_redundancy.control.controllers import PseudoinverseController
+
+    controller = PseudoinverseController(0.01)
+    controller.reset(scene, scene.q0.copy())
+    return controller
+
+
 def test_the_python_api_raises_the_projects_own_errors(scene) -> None:
     from qp_redundancy import Scene, circle_path, waypoint_path
     from qp_redundancy.control.controllers import PseudoinverseController, WeightedQpController
@@ -746,6 +754,14 @@ def test_the_python_api_raises_the_projects_own_errors(scene) -> None:
         lambda: Scene.load(SCENE, obstacles={"obstacle_red": {"radiuss": 0.1}}),
         lambda: Scene.load(SCENE, robot={"model": SCENE, "start": {"q": [float("nan")] * 7}}),
         lambda: scene.apply_obstacles({"obstacle_red": {"radiuss": 0.1}}),
+        lambda: Scene.load(None),
+        lambda: Scene.load(SCENE, obstacles={"t": {"shape": "torus", "pos": [1, 0, 0]}}),
+        lambda: scene.move_obstacle("obstacle_red", pos="abc"),
+        lambda: scene.move_obstacle("obstacle_red", radius="big"),
+        lambda: PseudoinverseController(0.01).reset(None, scene.q0),
+        lambda: line(float("nan")),
+        lambda: reset_pinv(scene)(State(0, 0.0, scene.q0), None),
+        lambda: reset_pinv(scene)(None, line(0.0)),
     ]
     for call in bad_calls:
         with pytest.raises(InputError) as info:

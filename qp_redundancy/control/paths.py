@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import ConfigError
-from .trajectory import MAX_COORDINATE_M, LegProfile, LineTrajectory, Sample
+from .trajectory import MAX_COORDINATE_M, LegProfile, LineTrajectory, Sample, check_time
 
 
 @dataclass(frozen=True)
@@ -130,6 +130,7 @@ class PathTrajectory:
         return np.array([leg.segment.at(float(x))[0] for leg in self.legs for x in s])
 
     def __call__(self, t: float) -> Sample:
+        check_time(t)
         k = int(np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0, len(self.legs) - 1))
         leg = self.legs[k]
         s, ds, dds = self.profiles[leg.duration](t - self.starts[k])

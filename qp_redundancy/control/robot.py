@@ -130,6 +130,8 @@ def patterns(text: str) -> list[str]:
 
 def check_obstacle_shape(name: str, spec: ObstacleSpec) -> None:
     """Raise SceneError if a new obstacle lacks a dimension its shape needs."""
+    if spec.shape not in SHAPES:
+        raise SceneError(f"obstacles.{name}.shape: expected one of {', '.join(SHAPES)}, got {spec.shape!r}")
     if spec.pos is None or len(spec.pos) != 3:
         raise SceneError(f"obstacles.{name}.pos: a {spec.shape} needs pos with 3 coordinates (m)")
     if spec.shape == "box":

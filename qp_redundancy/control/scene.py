@@ -157,6 +157,8 @@ class Scene:
         Raises:
             SceneError: a missing file, a compile error, or a robot the model cannot serve.
         """
+        if not isinstance(path, (str, Path)):
+            raise ConfigError("<arguments>", "path", f"expected the path of a model file, got {path!r}")
         path = Path(path)
         robot, obstacles = _specs(robot, obstacles)
         if path.is_dir():
@@ -336,10 +338,18 @@ class Scene:
         """
         gid = self.obstacle_id(name)
         if pos is not None:
-            pos = np.asarray(pos, dtype=float)
+            given = pos
+            try:
+                pos = np.asarray(pos, dtype=float)
+            except (TypeError, ValueError):
+                pos = np.full(1, np.nan)
             if pos.shape != (3,) or not np.isfinite(pos).all():
-                raise ConfigError("<arguments>", f"obstacles.{name}.pos", f"expected 3 finite coordinates, got {pos}")
-        if radius is not None and not (np.isfinite(radius) and radius > 0):
+                raise ConfigError(
+                    "<arguments>", f"obstacles.{name}.pos", f"expected 3 finite coordinates, got {given!r}"
+                )
+        if radius is not None and not (
+            isinstance(radius, (int, float, np.integer, np.floating)) and np.isfinite(radius) and radius > 0
+        ):
             raise ConfigError("<arguments>", f"obstacles.{name}.radius", f"expected a finite radius > 0, got {radius}")
         kind = int(self.model.geom_type[gid])
         resizable = {

@@ -30,6 +30,12 @@ def _point(name: str, value: ArrayLike) -> np.ndarray:
     return point
 
 
+def check_time(t: object) -> None:
+    """Raise ConfigError unless ``t`` is a finite time (s): a path has no sample at NaN."""
+    if not (isinstance(t, (int, float, np.integer, np.floating)) and math.isfinite(t)):
+        raise ConfigError("<arguments>", "t", f"expected a finite time (s), got {t!r}")
+
+
 @dataclass(frozen=True)
 class Sample:
     """Desired end-effector position (m), velocity (m/s) and acceleration (m/s^2) at one
@@ -203,6 +209,7 @@ class LineTrajectory:
         return np.array([self.pa, self.pb])
 
     def __call__(self, t: float) -> Sample:
+        check_time(t)
         leg = int(np.clip(np.floor(t / self.leg_time), 0, self.legs - 1))
         s, ds, dds = self.profile(t - leg * self.leg_time)
         p_from, p_to = self.waypoint(leg), self.waypoint(leg + 1)

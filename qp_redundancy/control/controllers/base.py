@@ -97,6 +97,8 @@ class Controller(abc.ABC, Generic[P]):
 
             @functools.wraps(original_reset)
             def reset(self: Controller[Any], scene: Scene, q0: np.ndarray) -> None:
+                if not hasattr(scene, "nv") or not hasattr(scene, "model"):
+                    raise InputError(f"scene: expected a Scene (Scene.load), got {one_line(scene, 80)}")
                 original_reset(self, scene, check_joint_vector(q0, scene.nv, "q0"))
                 self.__dict__["_was_reset"] = True
                 self.__dict__["_ones"] = np.ones(scene.nv)
@@ -108,7 +110,8 @@ class Controller(abc.ABC, Generic[P]):
 
             @functools.wraps(original_call)
             def call(self: Controller[Any], state: State, reference: Reference) -> np.ndarray:
-                q, ones = state.q, self.__dict__.get("_ones")
+                q, ones = getattr(state, "q", None), self.__dict__.get("_ones")
+                vectors = [getattr(reference, name, None) for name in ("position", "velocity", "acceleration")]
                 # The common case in one dot product each (a sum is finite when every entry
                 # is, short of entries near 1e308): finite and of the right size.
                 if not (
@@ -117,8 +120,7 @@ class Controller(abc.ABC, Generic[P]):
                     and q.shape == ones.shape
                     and math.isfinite(ones.dot(q))
                     and all(
-                        isinstance(v, np.ndarray) and v.shape == (3,) and math.isfinite(_ONES_3.dot(v))
-                        for v in (reference.position, reference.velocity, reference.acceleration)
+                        isinstance(v, np.ndarray) and v.shape == (3,) and math.isfinite(_ONES_3.dot(v)) for v in vectors
                     )
                 ):
                     state, reference = self._checked_tick_input(state, reference)
@@ -132,6 +134,10 @@ class Controller(abc.ABC, Generic[P]):
         naming what is wrong where they are not of the right size and finite."""
         if not self.__dict__.get("_was_reset"):
             raise NotResetError(f"{type(self).__name__}: call reset(scene, q0) before using the controller")
+        if not (dataclasses.is_dataclass(state) and hasattr(state, "q")):
+            raise InputError(f"state: expected a State(tick, time, q), got {one_line(state, 80)}")
+        if not (dataclasses.is_dataclass(reference) and hasattr(reference, "position")):
+            raise InputError(f"reference: expected a Reference (a trajectory's sample), got {one_line(reference, 80)}")
         q = check_joint_vector(state.q, len(self.__dict__["_ones"]), "state.q")
         vectors = {}
         for name, unit in (("position", "m"), ("velocity", "m/s"), ("acceleration", "m/s^2")):
