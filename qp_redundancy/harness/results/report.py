@@ -53,16 +53,20 @@ def _check_timeseries(folder: Path, results: dict[str, Any]) -> None:
         raise ResultsError(f"{folder / 'metrics.json'}: no controller results; report not written")
     for name, metrics in results.items():
         path = folder / f"timeseries_{name}.csv"
+        # Read in chunks: a long run's series is tens of MB, and the report is written while
+        # the run's other results are still held.
+        head, last, lines = b"", b"", 0
         try:
-            text = path.read_bytes()
+            with path.open("rb") as stream:
+                while chunk := stream.read(1 << 20):
+                    head, last, lines = head or chunk[:2], chunk[-1:], lines + chunk.count(b"\n")
         except OSError:
             raise ResultsError(f"{path}: missing; report not written") from None
-        lines = text.count(b"\n")
-        if not text:
+        if not head:
             raise ResultsError(f"{path}: empty; report not written")
-        if not text.startswith(b"t,"):
+        if head != b"t,":
             raise ResultsError(f"{path}: not a time series (its header does not start with t,); report not written")
-        if lines != int(metrics["ticks"]) + 1 or not text.endswith(b"\n"):
+        if lines != int(metrics["ticks"]) + 1 or last != b"\n":
             raise ResultsError(
                 f"{path}: {lines} lines where the metrics count {metrics['ticks']} ticks and a header "
                 "(truncated, or from another run); report not written"
