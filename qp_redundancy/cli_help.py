@@ -143,12 +143,16 @@ def controller_defaults_yaml(type_name: str, name: str | None = None) -> str:
         check_plain_name(name, "defaults", "--name")  # the name an experiment would refuse
     params = cls.parse_params({}, "defaults", type_name)
     body = {"type": cls.type_name, **plain(params)}
+    # Left out: its default is the experiment's own top-level velocity_limit, which a value
+    # pasted here would override without a word.
+    inherited = body.pop("velocity_limit", None) is not None
     module = sys.modules[cls.__module__].__doc__ or ""
     summary = " ".join(module.split()).split(". ")[0].rstrip(".")
     header = [
         f"# {cls.type_name}: every parameter at its default (qp-redundancy defaults {cls.type_name}).",
         f"# {summary}." if summary else "",
         "# Paste under `controllers:` of an experiment file and keep only the keys you change.",
+        "# velocity_limit (rad/s) is left out: by default the experiment's own." if inherited else "",
     ]
     text = yaml.dump({name or cls.type_name: body}, Dumper=_short_lists_dumper(), sort_keys=False)
     return "\n".join(line for line in header if line) + "\n" + text

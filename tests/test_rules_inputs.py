@@ -888,6 +888,8 @@ def _model_file(folder, name: str, joint: str = 'range="-3 3"', site: str = 'pos
         "waypoints_given_pa",
         "solver_log_on",
         "pseudoinverse_gain_unstable",
+        "controller_name_with_a_dot",
+        "obstacle_name_with_equals",
     ],
 )
 def test_bad_input_is_named_under_its_own_key(tmp_path, capsys, monkeypatch, case) -> None:
@@ -981,6 +983,13 @@ def test_bad_input_is_named_under_its_own_key(tmp_path, capsys, monkeypatch, cas
             quick_config(controllers={"p": {"type": "pseudoinverse", "k1": 1e6}}),
             [],
             "controllers.p.k1",
+        ),
+        # controllers.qp.v2.damping=... could not name it.
+        "controller_name_with_a_dot": (quick_config(controllers={"qp.v2": QP}), [], "controllers.qp.v2"),
+        "obstacle_name_with_equals": (
+            quick_config(obstacles={"a=b": {"shape": "sphere", "pos": [1, 0, 0.4], "radius": 0.05}}),
+            [],
+            "obstacles.a=b",
         ),
     }
     config, sets, key = cases[case]

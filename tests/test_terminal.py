@@ -199,9 +199,11 @@ def test_defaults_load_back_as_the_same_controller(type_name, capsys) -> None:
     assert cls is CONTROLLER_TYPES[type_name]
     assert plain(params) == plain(cls.parse_params({}, "<defaults>", ""))
     experiment = experiment_from_dict(
-        {"scene": str(SCENE), "periods": 1, "controllers": document}, "<defaults>", ROOT
+        {"scene": str(SCENE), "periods": 1, "velocity_limit": 1.0, "controllers": document}, "<defaults>", ROOT
     )  # validated against the scene, as a pasted entry would be
     assert experiment.controllers["pasted"].type == type_name
+    # The speed limit is the experiment's, as for an entry that names only its type.
+    assert getattr(experiment.controllers["pasted"].params, "velocity_limit", 1.0) == 1.0
 
 
 def test_defaults_of_an_unknown_type_is_bad_input(capsys) -> None:

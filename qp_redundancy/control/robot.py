@@ -19,6 +19,7 @@ no obstacles).
 
 from __future__ import annotations
 
+import difflib
 import fnmatch
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -190,7 +191,10 @@ def add_end_effector_site(spec: mujoco.MjSpec, end_effector: EndEffectorSpec) ->
     """Add the site of a body-point end effector."""
     body = spec.body(str(end_effector.body))
     if body is None:
-        raise SceneError(f"robot.end_effector.body: the model has no body '{end_effector.body}'")
+        names = [b.name for b in spec.bodies if b.name]
+        close = difflib.get_close_matches(str(end_effector.body), names, n=1)
+        hint = f"did you mean '{close[0]}'?" if close else f"it has: {', '.join(names[:12])}"
+        raise SceneError(f"robot.end_effector.body: the model has no body '{end_effector.body}'; {hint}")
     if len(end_effector.offset) != 3:
         raise SceneError("robot.end_effector.offset: expected 3 coordinates (m)")
     site = body.add_site()

@@ -5,6 +5,7 @@ of its compiled scene."""
 from __future__ import annotations
 
 import hashlib
+import re
 from typing import TYPE_CHECKING, Any
 
 import mujoco
@@ -15,7 +16,7 @@ from ...control.motion import build_motion
 from ...control.params import public_fields
 from ...control.scene import Scene
 from ...control.trajectory import MAX_COORDINATE_M
-from ...errors import ConfigError
+from ...errors import ConfigError, SceneError
 from .trajectory import build_trajectory
 
 if TYPE_CHECKING:
@@ -91,3 +92,22 @@ def scene_digest(scene: Scene) -> str:
     buffer = np.empty(mujoco.mj_sizeModel(scene.model), dtype=np.uint8)
     mujoco.mj_saveModel(scene.model, None, buffer)
     return hashlib.sha256(buffer.tobytes()).hexdigest()[:16]
+
+
+KEYED_MESSAGE = re.compile(r"(?:scene .*?: )?((?:robot|obstacles)\.[^:\s]+): (.*)")
+
+
+def check_key_name(name: str, source: str, key: str) -> None:
+    """Refuse a controller or obstacle name holding '.' or '=': --set, sweep and benchmark
+    keys (``controllers.NAME.k1=100``) could not name it."""
+    if "." in name or "=" in name:
+        raise ConfigError(
+            source, key, f"expected a name without '.' or '=' (they separate --set keys and values), got {name!r}"
+        )
+
+
+def keyed_scene_error(exc: SceneError, source: str, key: str) -> ConfigError:
+    """The scene's error under the key its message starts with (``robot.end_effector.site:
+    ...``), else under ``key``."""
+    match = KEYED_MESSAGE.fullmatch(str(exc))
+    return ConfigError(source, match[1], match[2]) if match else ConfigError(source, key, str(exc))

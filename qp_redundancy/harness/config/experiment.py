@@ -12,7 +12,6 @@ import difflib
 import importlib
 import importlib.util
 import math
-import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +26,15 @@ from ...control.scene import Scene
 from ...control.trajectory import MAX_COORDINATE_M
 from ...errors import ConfigError, SceneError
 from ..results.folders import check_plain_name
-from .checks import MAX_CHECKED_TICKS, check_motion_values, check_path, controller_body, scene_digest
+from .checks import (
+    MAX_CHECKED_TICKS,
+    check_key_name,
+    check_motion_values,
+    check_path,
+    controller_body,
+    keyed_scene_error,
+    scene_digest,
+)
 from .overrides import apply_overrides
 from .trajectory import TrajectoryConfig, check_trajectory, first_point
 from .yaml_io import path_problem, read_yaml
@@ -207,16 +214,6 @@ def _check_dynamic(experiment: Experiment, scene: Scene, source: str) -> None:
         raise ConfigError(source, "dt", f"{exc} for a dynamic run") from None
 
 
-_KEYED_MESSAGE = re.compile(r"(?:scene .*?: )?((?:robot|obstacles)\.[^:\s]+): (.*)")
-
-
-def _keyed(exc: SceneError, source: str, key: str) -> ConfigError:
-    """The scene's error under the key its message starts with (``robot.end_effector.site:
-    ...``), else under ``key``."""
-    match = _KEYED_MESSAGE.fullmatch(str(exc))
-    return ConfigError(source, match[1], match[2]) if match else ConfigError(source, key, str(exc))
-
-
 def experiment_from_dict(
     raw: Any, source: str = "<dict>", config_dir: Path | None = None, check_start: bool = True
 ) -> Experiment:
@@ -250,6 +247,7 @@ def experiment_from_dict(
     experiment.scene_path = resolve_scene(model, config_dir or Path.cwd())
     for name, obstacle in experiment.obstacles.items():
         where = f"obstacles.{name}"
+        check_key_name(name, source, where)
         if obstacle.pos is not None and len(obstacle.pos) != 3:
             raise ConfigError(source, f"{where}.pos", f"expected 3 coordinates, got {len(obstacle.pos)}")
         if obstacle.pos is not None and not all(abs(c) <= MAX_COORDINATE_M for c in obstacle.pos):
@@ -276,7 +274,7 @@ def experiment_from_dict(
     try:
         scene = load_scene(experiment)
     except SceneError as exc:
-        raise _keyed(exc, source, model_key) from None
+        raise keyed_scene_error(exc, source, model_key) from None
     except ConfigError as exc:  # the path's first point, built by the library, named here
         key = exc.key if exc.source != "<arguments>" or exc.key == "periods" else f"trajectory.{exc.key}"
         raise ConfigError(source, key, exc.expected) from None
@@ -305,13 +303,14 @@ def experiment_from_dict(
         if check_start:
             scene.check_start()
     except SceneError as exc:
-        raise _keyed(exc, source, "robot.start" if experiment.robot is not None else model_key) from None
+        raise keyed_scene_error(exc, source, "robot.start" if experiment.robot is not None else model_key) from None
     if experiment.simulation == "dynamic":
         _check_dynamic(experiment, scene, source)
     load_plugins(experiment.plugins, source, config_dir or Path.cwd())
     for name, body_ in controllers_raw.items():
         key = f"controllers.{name}"
         check_plain_name(name, source, key)
+        check_key_name(name, source, key)
         if isinstance(body_, dict) and body_.get("type") is None:  # e.g. --set controllers.typo.k1=1
             others = ", ".join(
                 n for n, b in controllers_raw.items() if isinstance(b, dict) and b.get("type") is not None
