@@ -29,6 +29,7 @@ from .cli_support import (
     interrupted,
     non_negative_time,
     positive,
+    render_kind,
 )
 from .errors import InputError, QpRedundancyError
 from .harness.config import builtin_experiments, find_config, load_experiment
@@ -206,8 +207,7 @@ def _render(args: argparse.Namespace) -> int:
     from .harness.progress import Progress
     from .harness.render import check_render_out, render_frame, render_video
 
-    kind = "png" if args.frame is not None else "gif" if args.gif else "mp4"
-    out = check_render_out(args.out, args.results, kind)
+    out = check_render_out(args.out, args.results, render_kind(args))
     if args.frame is not None:
         out = render_frame(args.results, out, args.frame, args.controller)
     else:

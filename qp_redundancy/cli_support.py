@@ -121,6 +121,16 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"error: {self.prog}: {message} (see {self.prog} --help)\n")
 
+    def parse_args(self, args: Any = None, namespace: Any = None) -> Any:
+        # argparse reports words no subcommand took as the top-level program's; they belong
+        # to the command given, which the error names.
+        parsed, extra = self.parse_known_args(args, namespace)
+        if extra:
+            command = getattr(parsed, "command", None)
+            prog = f"{self.prog} {command}" if command else self.prog
+            self.exit(2, f"error: {prog}: unrecognized arguments: {' '.join(extra)} (see {prog} --help)\n")
+        return parsed
+
 
 def check_engine(engine: str, address: str | None) -> None:
     """The engine asked for can run here (and its cluster answers), checked before any
@@ -161,3 +171,18 @@ def check_json_out(path: Path | None) -> None:
             problem = f"cannot write in {str(path.parent)!r} ({os.strerror(exc.errno) if exc.errno else exc})"
     if problem is not None:
         raise ConfigError("command line", "--json", problem)
+
+
+def render_kind(args: argparse.Namespace) -> str:
+    """What ``render`` writes: ``png`` (``--frame``), ``gif`` or ``mp4``; the options a frame
+    has no use for are refused rather than ignored.
+
+    Raises:
+        ConfigError: ``--gif`` or ``--seconds`` with ``--frame``.
+    """
+    if args.frame is None:
+        return "gif" if args.gif else "mp4"
+    for flag, given in (("--gif", args.gif), ("--seconds", args.seconds is not None)):
+        if given:
+            raise ConfigError("qp-redundancy render", f"argument {flag}", "not with --frame (a frame is one instant)")
+    return "png"

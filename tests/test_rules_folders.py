@@ -247,6 +247,27 @@ def test_an_unusable_mujoco_gl_breaks_only_rendering(tmp_path, backend) -> None:
     assert done.returncode == 2 and "Traceback" not in done.stderr  # no results: says so first
 
 
+@pytest.mark.parametrize("backend", ["glfw", "glx"])
+def test_a_gl_backend_without_a_display_is_one_line_before_the_run(tmp_path, backend) -> None:
+    """GLFW warns on stderr before it fails; the command prints its own line only."""
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")} | {"MUJOCO_GL": backend}
+    config = write_config(tmp_path, quick_config())
+    args = [*CLI, "run", str(config), "--render", "--out", str(tmp_path / "out"), "--quiet"]
+    done = subprocess.run(args, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1 and done.stderr.count("\n") == 1, done.stderr
+    assert "OpenGL" in done.stderr and not (tmp_path / "out").exists()
+
+
+def test_out_given_a_symbolic_link_is_refused_for_what_it_is(tmp_path, capsys, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "link").symlink_to(tmp_path / "empty")
+    assert main(["run", str(write_config(tmp_path, quick_config())), "--out", str(tmp_path / "link"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "is a symbolic link" in err and err.count("\n") == 1, err
+    assert not any((tmp_path / "empty").iterdir())
+
+
 def test_results_follow_the_umask_and_report_keeps_a_files_mode(tmp_path, capsys) -> None:
     out = tmp_path / "out"
     old = os.umask(0o027)

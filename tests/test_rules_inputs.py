@@ -777,6 +777,64 @@ def test_a_plugin_that_exits_on_import_is_named_not_obeyed(tmp_path, capsys) -> 
     assert "plugins[0]" in err and "sys.exit(0)" in err
 
 
+_PLUGIN_HEAD = "from dataclasses import dataclass\nfrom qp_redundancy import register_task, register_controller\n"
+_TASK_SPEC = "from qp_redundancy.control.tasks.base import TaskSpec\n"
+
+
+@pytest.mark.parametrize(
+    ("body", "words"),
+    [
+        ("@register_task\nclass NotATask:\n    type_name = 'nat'\n", "expected a subclass of TaskSpec"),
+        (
+            _TASK_SPEC + "@register_task\n@dataclass\nclass X(TaskSpec):\n    type_name = 'a b'\n",
+            "type_name of letters",
+        ),
+        (
+            "from qp_redundancy.control.tasks import TASK_TYPES as T\nregister_task(type('P', (T['posture'],), {}))\n",
+            "already registered",
+        ),
+        ("@register_controller\nclass C:\n    type_name = 'c'\n", "expected a subclass of Controller"),
+        (
+            _TASK_SPEC + "@register_task\n@dataclass\nclass B(TaskSpec):\n    type_name = 'returns_int'\n"
+            "    def build(self, context):\n        return 42\n",
+            "its build() returned int",
+        ),
+    ],
+)
+def test_a_plugin_that_registers_what_cannot_work_is_named(tmp_path, capsys, body, words) -> None:
+    """Registration refuses what is not a task or controller type, or a name a configuration
+    cannot write, or one taken; a task whose build() returns neither a task nor a limit is
+    named at load (it was dropped without a word)."""
+    (tmp_path / "plug.py").write_text(_PLUGIN_HEAD + body)
+    config = quick_config(
+        plugins=["plug.py"], controllers={"q": {"type": "weighted_qp", "tasks": {"b": {"type": "returns_int"}}}}
+    )
+    err = refused(capsys, tmp_path, config)
+    assert words in err and ("plugins[0]" in err or "controllers.q.tasks.b" in err), err
+
+
+def test_a_folder_named_as_a_plugin_is_refused(tmp_path, capsys, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "plugs").mkdir()  # no __init__.py: it would import as an empty namespace
+    (tmp_path / "plugs" / "a.py").write_text("x = 1\n")
+    err = refused(capsys, tmp_path, quick_config(plugins=["plugs"]))
+    assert "plugins[0]: expected a .py file or a module, got the folder" in err, err
+
+
+def test_words_no_option_takes_are_named_with_their_command(tmp_path, capsys) -> None:
+    for args, command in (
+        (["defaults", "weighted_qp", "extra"], "defaults"),
+        (["experiments", "--bogus"], "experiments"),
+    ):
+        code, err = run(args, capsys)
+        assert code == 2 and err == f"error: qp-redundancy {command}: unrecognized arguments: {args[-1]} " + (
+            f"(see qp-redundancy {command} --help)\n"
+        ), err
+    for extra in (["--gif"], ["--seconds", "1"]):  # a frame is one instant: refused, not ignored
+        code, err = run(["render", str(tmp_path), "--frame", "0.1", *extra], capsys)
+        assert code == 2 and f"argument {extra[0]}: not with --frame" in err, err
+
+
 def test_defaults_refuses_a_name_an_experiment_would_refuse(capsys) -> None:
     code, err = run(["defaults", "weighted_qp", "--name", "../x y"], capsys)
     assert code == 2 and err.count("\n") == 1 and "--name" in err

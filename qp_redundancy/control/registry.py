@@ -8,12 +8,15 @@ the package registers its own types the same way.
 from __future__ import annotations
 
 import difflib
+import re
 from collections.abc import Callable, Iterator, Mapping
 from typing import Generic, TypeVar
 
-from ..errors import ConfigError
+from ..errors import ConfigError, InputError
 
 T = TypeVar("T")
+# A type name as a configuration writes it after ``type:``.
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 class Registry(Mapping[str, T], Generic[T]):
@@ -24,16 +27,28 @@ class Registry(Mapping[str, T], Generic[T]):
         name_of: how to read an entry's registered name.
     """
 
-    def __init__(self, kind: str, name_of: Callable[[T], str]):
+    def __init__(self, kind: str, name_of: Callable[[T], str], problem: Callable[[T], str | None] | None = None):
         self.kind = kind
         self._name_of = name_of
+        self._problem = problem
         self._entries: dict[str, T] = {}
 
     def register(self, entry: T) -> T:
-        """Add ``entry`` under its name; a second entry of the same name is refused."""
+        """Add ``entry`` under its name.
+
+        Raises:
+            InputError: ``entry`` is not of this registry's kind (``problem`` says why), its
+                name is not an identifier a configuration can write, or another entry has it.
+        """
+        label = entry.__name__ if isinstance(entry, type) else repr(entry)
+        problem = self._problem(entry) if self._problem is not None else None
+        if problem is not None:
+            raise InputError(f"cannot register {label} as a {self.kind}: {problem}")
         name = self._name_of(entry)
+        if not (isinstance(name, str) and _NAME.fullmatch(name)):
+            raise InputError(f"cannot register {label}: expected a type_name of letters, digits and _, got {name!r}")
         if name in self._entries and self._entries[name] is not entry:
-            raise ValueError(f"{self.kind} '{name}' is already registered")
+            raise InputError(f"{self.kind} '{name}' is already registered")
         self._entries[name] = entry
         return entry
 

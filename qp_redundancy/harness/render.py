@@ -7,6 +7,7 @@ import json
 import math
 import os
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,12 +18,12 @@ import numpy as np
 
 from .. import _gl
 from ..control.scene import Scene
-from ..errors import ConfigError, RenderError, ResultsError, SceneError
+from ..errors import ConfigError, RenderError, ResultsError, SceneError, one_line
 from .config.experiment import apply_obstacle_config, experiment_from_dict
 from .config.trajectory import first_point
 from .progress import Progress
 from .results.files import atomic_path, read_timeseries
-from .results.folders import check_new_names
+from .results.folders import check_render_out
 from .results.run_folder import SCENE_FILE
 from .runner import build_scene, build_trajectory
 
@@ -42,30 +43,6 @@ class Recording:
     actual: np.ndarray
     clearance: np.ndarray
     obstacle_positions: dict[str, np.ndarray]
-
-
-FORMATS = {"mp4": ".mp4", "gif": ".gif", "png": ".png"}
-
-
-def check_render_out(out: Path | None, results: Path, kind: str) -> Path:
-    """The file a replay (``mp4``, ``gif``) or frame (``png``) is written to: ``out``, or
-    RESULTS/replay.mp4, replay.gif, frame.png; checked before any rendering.
-
-    Raises:
-        ResultsError: ``out`` names a folder or has another extension than the format's.
-    """
-    suffix = FORMATS[kind]
-    if out is None:
-        return Path(results) / (f"frame{suffix}" if kind == "png" else f"replay{suffix}")
-    out = Path(out)
-    check_new_names(Path(os.path.abspath(out)), "file")
-    if out.is_dir():
-        raise ResultsError(f"{out}: is a folder; --out expects a file name ending in {suffix}")
-    if out.suffix.lower() != suffix:
-        raise ResultsError(
-            f"{out}: --out must end in {suffix} for a {kind.upper()}, got {out.suffix or 'no extension'!r}"
-        )
-    return out
 
 
 def _read_run(results: Path) -> tuple[dict[str, Any], list[str]]:
@@ -215,9 +192,11 @@ class FrameRenderer:
         if _gl.PROBLEM is not None:
             raise RenderError(f"cannot render: {_gl.PROBLEM}; set MUJOCO_GL=egl (the default when headless)")
         try:
-            self.renderer = mujoco.Renderer(scene.model, height, width)
+            with warnings.catch_warnings():  # GLFW warns on stderr before it fails (no display)
+                warnings.simplefilter("ignore")
+                self.renderer = mujoco.Renderer(scene.model, height, width)
         except Exception as exc:  # no EGL / OSMesa / GLFW context
-            reason = " ".join(str(exc).split())[:120]
+            reason = one_line(exc, 200)
             raise RenderError(
                 f"no OpenGL backend for offscreen rendering ({type(exc).__name__}: {reason}); "
                 "set MUJOCO_GL=egl (needs libEGL, e.g. the libegl1 package)"

@@ -191,7 +191,20 @@ def check_joint_vector(value: object, nv: int, what: str) -> np.ndarray:
     return q
 
 
-CONTROLLER_TYPES: Registry[type[Controller[Any]]] = Registry("controller type", lambda cls: cls.type_name)
+def _not_a_controller_type(entry: object) -> str | None:
+    """Why ``entry`` cannot be a controller type (None: it can)."""
+    if not (isinstance(entry, type) and issubclass(entry, Controller)):
+        return "expected a subclass of Controller"
+    if not isinstance(getattr(entry, "type_name", None), str):
+        return "expected a type_name (str)"
+    if not dataclasses.is_dataclass(getattr(entry, "params_type", None)):
+        return "expected a dataclass params_type"
+    return None
+
+
+CONTROLLER_TYPES: Registry[type[Controller[Any]]] = Registry(
+    "controller type", lambda cls: cls.type_name, _not_a_controller_type
+)
 """Every controller type by the ``type`` a configuration names it with."""
 
 register_controller = CONTROLLER_TYPES.register

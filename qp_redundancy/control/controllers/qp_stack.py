@@ -13,7 +13,7 @@ import mink
 import numpy as np
 from mink.tasks.task import BaseTask
 
-from ...errors import ConfigError
+from ...errors import ConfigError, InputError
 from ..kinematics import ALL_OBSTACLES, Kinematics
 from ..limits import CollisionLimitSpec, JointBoxLimit, ObstacleDistanceLimit
 from ..params import Ge, Gt, Le, join, parse_dataclass
@@ -166,6 +166,21 @@ class QpController(Controller[Q], Generic[Q]):
         params = cls.bind_scene(params, scene, source, key)
         for name, spec in params.tasks.items():
             spec.check(scene, dt, source, join(join(key, "tasks"), name))
+        # Each task built once here, as reset will: a task type from outside the package whose
+        # build() fails or returns neither a task nor a limit is named now, not at the first tick.
+        context = BuildContext(Kinematics(scene, mink.Configuration(scene.model, scene.q0), 0.1), dt, scene.q0.copy())
+        for name, spec in params.tasks.items():
+            where = join(join(key, "tasks"), name)
+            try:
+                built = spec.build(context)
+            except InputError as exc:
+                raise ConfigError(source, where, str(exc)) from None
+            except Exception as exc:  # noqa: BLE001 - a plugin's own code
+                raise ConfigError(source, where, f"its build() failed: {type(exc).__name__}: {exc}") from None
+            if not isinstance(built, (BaseTask, mink.Limit)):
+                raise ConfigError(
+                    source, where, f"its build() returned {type(built).__name__}, expected a mink Task or Limit"
+                )
 
     def make_backend(self) -> QpBackend:
         """A new persistent backend with this controller's solver and settings."""

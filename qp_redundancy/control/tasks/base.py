@@ -11,6 +11,7 @@ pseudoinverse law's K1) and turned into alpha = gain dt.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar, Protocol, runtime_checkable
 
@@ -172,7 +173,18 @@ def criterion_points(scene: Scene, frames: list[str] | None, obstacles: list[str
     )
 
 
-TASK_TYPES: Registry[type[TaskSpec]] = Registry("task type", lambda cls: cls.type_name)
+def _not_a_task_type(entry: object) -> str | None:
+    """Why ``entry`` cannot be a task type (None: it can)."""
+    if not (isinstance(entry, type) and issubclass(entry, TaskSpec)):
+        return "expected a subclass of TaskSpec"
+    if not dataclasses.is_dataclass(entry):
+        return "expected a dataclass (its fields are the task's parameters)"
+    if not isinstance(getattr(entry, "type_name", None), str):
+        return "expected a type_name (str)"
+    return None
+
+
+TASK_TYPES: Registry[type[TaskSpec]] = Registry("task type", lambda cls: cls.type_name, _not_a_task_type)
 """Every task type by the ``type`` a configuration names it with."""
 
 register_task = TASK_TYPES.register

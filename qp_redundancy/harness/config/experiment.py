@@ -190,8 +190,13 @@ def load_plugins(plugins: list[str], source: str, config_dir: Path) -> None:
                 except BaseException:
                     del sys.modules[name]
                     raise
-            else:
-                importlib.import_module(plugin)
+            elif (
+                (config_dir / plugin).is_dir()
+                or Path(plugin).is_dir()
+                or getattr(importlib.import_module(plugin), "__file__", None) is None
+            ):
+                # A folder without __init__.py imports as an empty namespace: nothing registered.
+                raise ConfigError(source, key, f"expected a .py file or a module, got the folder {plugin!r}")
         except ConfigError:
             raise
         except Exception as exc:  # the plugin's own failure, reported as bad input

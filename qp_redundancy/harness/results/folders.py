@@ -128,7 +128,9 @@ def check_output_folder(path: Path) -> Path:
     cwd = Path.cwd()
     if absolute == cwd or absolute in cwd.parents:
         raise ResultsError(f"{path}: refusing to write results over the working folder or one of its parents")
-    if path.is_symlink() or (path.exists() and not path.is_dir()):
+    if path.is_symlink():  # results replace the folder whole: the link, not its target, would go
+        raise ResultsError(f"{path}: is a symbolic link; give --out a new or empty folder, not a link")
+    if path.exists() and not path.is_dir():
         raise ResultsError(f"{path}: exists and is not a folder; give --out a new or empty folder")
     if path.is_dir() and not is_results_folder(path) and any(path.iterdir()):
         raise ResultsError(
@@ -317,3 +319,27 @@ def keep_mode(temporary: Path, target: Path) -> None:
     except FileNotFoundError:
         mode = 0o666 & ~umask()
     os.chmod(temporary, mode)
+
+
+FORMATS = {"mp4": ".mp4", "gif": ".gif", "png": ".png"}
+
+
+def check_render_out(out: Path | None, results: Path, kind: str) -> Path:
+    """The file a replay (``mp4``, ``gif``) or frame (``png``) is written to: ``out``, or
+    RESULTS/replay.mp4, replay.gif, frame.png; checked before any rendering.
+
+    Raises:
+        ResultsError: ``out`` names a folder or has another extension than the format's.
+    """
+    suffix = FORMATS[kind]
+    if out is None:
+        return Path(results) / (f"frame{suffix}" if kind == "png" else f"replay{suffix}")
+    out = Path(out)
+    check_new_names(Path(os.path.abspath(out)), "file")
+    if out.is_dir():
+        raise ResultsError(f"{out}: is a folder; --out expects a file name ending in {suffix}")
+    if out.suffix.lower() != suffix:
+        raise ResultsError(
+            f"{out}: --out must end in {suffix} for a {kind.upper()}, got {out.suffix or 'no extension'!r}"
+        )
+    return out
