@@ -652,6 +652,9 @@ def test_report_and_render_refuse_what_they_cannot_read(tmp_path, capsys) -> Non
             assert code == 2 and err.count("\n") == 1 and "timeseries_pinv.csv" in err, (args, err)
     (out / "timeseries_pinv.csv").write_text(csv_text)
     assert run(["report", str(out)], capsys)[0] == 0  # whole again
+    twice = ["render", str(out), "--frame", "0.1", "--controller", "pinv", "--controller", "pinv"]
+    code, err = run([*twice, "--out", str(tmp_path / "twice.png")], capsys)
+    assert code == 2 and "pinv given twice" in err and not (tmp_path / "twice.png").exists(), err
     code, err = run(["render", str(out), "--frame", "100", "--out", str(tmp_path / "late.png")], capsys)
     assert code == 2 and "--frame: expected a time within the run" in err and not (tmp_path / "late.png").exists()
     scene = (out / "scene.mjb").read_bytes()
@@ -948,6 +951,8 @@ def _model_file(folder, name: str, joint: str = 'range="-3 3"', site: str = 'pos
         "pseudoinverse_gain_unstable",
         "controller_name_with_a_dot",
         "obstacle_name_with_equals",
+        "orientation_from_a_path_that_gives_none",
+        "set_key_with_a_space",
     ],
 )
 def test_bad_input_is_named_under_its_own_key(tmp_path, capsys, monkeypatch, case) -> None:
@@ -1049,6 +1054,14 @@ def test_bad_input_is_named_under_its_own_key(tmp_path, capsys, monkeypatch, cas
             [],
             "obstacles.a=b",
         ),
+        "orientation_from_a_path_that_gives_none": (
+            quick_config(
+                controllers={"q": {"type": "weighted_qp", "tasks": {"ee": {"type": "ee_pose", "orientation": "path"}}}}
+            ),
+            [],
+            "controllers.q.tasks.ee.orientation",
+        ),
+        "set_key_with_a_space": (quick_config(), ["trajectory.leg_time =0.3"], "'trajectory.leg_time '"),
     }
     config, sets, key = cases[case]
     err = refused(capsys, tmp_path, config, sets)

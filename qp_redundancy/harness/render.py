@@ -95,6 +95,9 @@ def load_recordings(results: Path, controllers: Sequence[str] | None = None) -> 
         unknown = [c for c in controllers if c not in names]
         if unknown:
             raise ResultsError(f"{results}: no controller {', '.join(unknown)} (has: {', '.join(names)})")
+        twice = sorted({c for c in controllers if list(controllers).count(c) > 1})
+        if twice:
+            raise ConfigError("qp-redundancy render", "argument --controller", f"{', '.join(twice)} given twice")
         names = list(controllers)
     if isinstance(config.get("robot"), dict):  # recorded before the robot's model stood alone
         config.pop("scene", None)

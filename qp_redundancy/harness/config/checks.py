@@ -111,3 +111,19 @@ def keyed_scene_error(exc: SceneError, source: str, key: str) -> ConfigError:
     ...``), else under ``key``."""
     match = KEYED_MESSAGE.fullmatch(str(exc))
     return ConfigError(source, match[1], match[2]) if match else ConfigError(source, key, str(exc))
+
+
+def check_orientation_source(experiment: Experiment, source: str) -> None:
+    """Raise ConfigError for an ``ee_pose`` task that follows the path's orientation on a
+    path that gives none (it would hold the start orientation without a word)."""
+    t = experiment.trajectory
+    if (t.type == "waypoints" and t.orientations is not None) or (t.type == "circle" and t.orientation is not None):
+        return
+    for name, controller in experiment.controllers.items():
+        for task, spec in (getattr(controller.params, "tasks", None) or {}).items():
+            if getattr(spec, "type_name", "") == "ee_pose" and getattr(spec, "orientation", "") == "path":
+                raise ConfigError(
+                    source,
+                    f"controllers.{name}.tasks.{task}.orientation",
+                    "'path' needs a path that gives orientations (waypoint orientations, a circle's orientation)",
+                )

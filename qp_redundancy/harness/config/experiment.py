@@ -30,6 +30,7 @@ from .checks import (
     MAX_CHECKED_TICKS,
     check_key_name,
     check_motion_values,
+    check_orientation_source,
     check_path,
     controller_body,
     keyed_scene_error,
@@ -190,12 +191,8 @@ def load_plugins(plugins: list[str], source: str, config_dir: Path) -> None:
                 except BaseException:
                     del sys.modules[name]
                     raise
-            elif (
-                (config_dir / plugin).is_dir()
-                or Path(plugin).is_dir()
-                or getattr(importlib.import_module(plugin), "__file__", None) is None
-            ):
-                # A folder without __init__.py imports as an empty namespace: nothing registered.
+            # A folder (without __init__.py it imports as an empty namespace) registers nothing.
+            elif (config_dir / plugin).is_dir() or getattr(importlib.import_module(plugin), "__file__", None) is None:
                 raise ConfigError(source, key, f"expected a .py file or a module, got the folder {plugin!r}")
         except ConfigError:
             raise
@@ -329,6 +326,7 @@ def experiment_from_dict(
         params = cls.bind_scene(params, scene, source, key)
         cls.check_scene(params, scene, experiment.dt, source, key)
         experiment.controllers[str(name)] = ControllerConfig(cls, params)
+    check_orientation_source(experiment, source)
     return experiment
 
 

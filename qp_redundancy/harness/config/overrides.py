@@ -28,6 +28,8 @@ def set_path(raw: dict[str, Any], path: str, value: Any, source: str) -> list[st
     parts = path.split(".")
     if not all(parts):
         raise ConfigError(source, path, "expected a dotted key with no empty part, e.g. controllers.qp.damping")
+    if any(part != part.strip() for part in parts):
+        raise ConfigError(source, repr(path), "expected a dotted key without spaces around its parts")
     nodes: list[tuple[str, dict[str, Any]]] = [("", raw)]
     written: list[str] = []
     for i, part in enumerate(parts):
