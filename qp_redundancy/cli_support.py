@@ -7,9 +7,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
-import os
 import signal
-import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from types import FrameType
@@ -164,11 +162,10 @@ def check_json_out(path: Path | None) -> None:
     elif not path.parent.is_dir():
         problem = f"expected a file in an existing folder, and {str(path.parent)!r} is none"
     else:
-        try:  # tried for real: a read-only mount passes a permission check
-            with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}."):
-                pass
-        except OSError as exc:
-            problem = f"cannot write in {str(path.parent)!r} ({os.strerror(exc.errno) if exc.errno else exc})"
+        from .harness.results.folders import write_problem  # the harness, loaded only for bench
+
+        reason = write_problem(path.parent)
+        problem = None if reason is None else f"cannot write in {str(path.parent)!r} ({reason})"
     if problem is not None:
         raise ConfigError("command line", "--json", problem)
 

@@ -9,12 +9,13 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
+from .params import float_array
 
 
 def _vectors(law: str, **values: Any) -> None:
     """Raise ConfigError unless every value is a finite 3-vector (one per point: shape (n, 3))."""
     for name, value in values.items():
-        array = np.asarray(value, dtype=float)
+        array = float_array(value)
         if array.shape[-1:] != (3,) or not np.isfinite(array).all():
             raise ConfigError("<arguments>", name, f"expected finite 3-vectors for a {law} motion, got {value!r}")
 
@@ -78,7 +79,7 @@ class Waypoints(Motion):
     points: np.ndarray
 
     def __post_init__(self) -> None:
-        times = np.asarray(self.times, dtype=float)
+        times = float_array(self.times)
         if times.ndim != 1 or len(times) < 1 or not np.isfinite(times).all() or np.any(np.diff(times) <= 0):
             raise ConfigError(
                 "<arguments>", "times", f"expected finite, strictly increasing times (s), got {self.times!r}"

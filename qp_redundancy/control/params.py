@@ -23,6 +23,8 @@ import typing
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
+import numpy as np
+
 from ..errors import ConfigError
 
 T = TypeVar("T")
@@ -64,6 +66,15 @@ class Required:
 
 
 Marker = Gt | Ge | Le | OneOf | type[Required]
+
+
+def float_array(value: object) -> np.ndarray:
+    """``value`` as a float array; where it is not numbers at all (a string, a ragged list), a
+    one-entry array holding NaN, so that the caller's own shape and finiteness check names it."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return np.full(1, np.nan)
 
 
 def join(key: str, part: str) -> str:

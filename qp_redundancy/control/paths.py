@@ -21,7 +21,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import ConfigError
-from .trajectory import MAX_COORDINATE_M, LegProfile, LineTrajectory, Sample, check_time
+from .params import float_array
+from .trajectory import MAX_COORDINATE_M, LegProfile, LineTrajectory, Sample, check_time, point
 
 
 @dataclass(frozen=True)
@@ -146,24 +147,11 @@ class PathTrajectory:
 
 def _unit_quaternion(q: ArrayLike, name: str = "orientation") -> np.ndarray:
     """``q`` (w, x, y, z) normalised; ConfigError unless 4 finite numbers of norm 1e-6 to 1e6."""
-    quat = _array(q, name, 4)
-    norm = float(np.linalg.norm(quat))
+    quat = float_array(q)
+    norm = float(np.linalg.norm(quat)) if quat.shape == (4,) and np.isfinite(quat).all() else 0.0
     if not 1e-6 <= norm <= 1e6:
         raise ConfigError("<arguments>", name, f"expected a quaternion (w, x, y, z) of norm 1e-6 to 1e6, got {q!r}")
     return quat / norm
-
-
-def _array(value: object, name: str, size: int = 3) -> np.ndarray:
-    """``value`` as ``size`` finite numbers (coordinates within MAX_COORDINATE_M for points)."""
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        array = np.full(1, np.nan)
-    if array.shape != (size,) or not np.isfinite(array).all() or np.abs(array).max() > MAX_COORDINATE_M:
-        raise ConfigError(
-            "<arguments>", name, f"expected {size} finite numbers within {MAX_COORDINATE_M:g}, got {value!r}"
-        )
-    return array
 
 
 def _count(value: object, name: str) -> int:
@@ -185,7 +173,7 @@ def waypoint_path(
     ``periods`` times if ``periodic``, else once. An approach leg from ``arm_start`` to P1
     comes first when the arm starts elsewhere (farther than 1 um). ``orientations`` (one per
     point, w x y z) are interpolated along each leg."""
-    pts = [_array(p, f"points[{i}]") for i, p in enumerate(points)]
+    pts = [point(f"points[{i}]", p) for i, p in enumerate(points)]
     if len(pts) < 2:
         raise ConfigError("<arguments>", "points", f"expected at least two waypoints, got {len(pts)}")
     if orientations is not None and len(orientations) != len(pts):
@@ -196,7 +184,7 @@ def waypoint_path(
         else [_unit_quaternion(q, f"orientations[{i}]") for i, q in enumerate(orientations)]
     )
     periods = _count(periods, "periods")
-    arm_start = None if arm_start is None else _array(arm_start, "arm_start")
+    arm_start = None if arm_start is None else point("arm_start", arm_start)
     order = list(range(len(pts)))
     if periodic:
         order = (order[1:] + [0]) * periods
@@ -230,7 +218,7 @@ def circle_path(
     circle of ``radius`` (m) about ``center`` in the plane normal to ``normal``, from angle
     ``start_angle`` (rad, from the in-plane axis u = normalize(e x n), e the world axis least
     aligned with n), counter-clockwise about n; an approach leg from ``arm_start`` first."""
-    center, n = _array(center, "center"), _array(normal, "normal")
+    center, n = point("center", center), point("normal", normal)
     if not (isinstance(radius, (int, float)) and 0 < radius <= MAX_COORDINATE_M):
         raise ConfigError(
             "<arguments>", "radius", f"expected a radius > 0 within {MAX_COORDINATE_M:g} m, got {radius!r}"
@@ -240,7 +228,7 @@ def circle_path(
     if not float(np.abs(n).max()) >= 1e-9:
         raise ConfigError("<arguments>", "normal", f"expected a non-zero normal, got {normal!r}")
     laps = _count(laps, "laps")
-    arm_start = None if arm_start is None else _array(arm_start, "arm_start")
+    arm_start = None if arm_start is None else point("arm_start", arm_start)
     n = n / np.abs(n).max()  # to the order of 1 first: |(1e-200, 0, 0)| would underflow to 0
     n = n / np.linalg.norm(n)
     e = np.eye(3)[int(np.argmin(np.abs(n)))]

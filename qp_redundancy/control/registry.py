@@ -44,7 +44,10 @@ class Registry(Mapping[str, T], Generic[T]):
         problem = self._problem(entry) if self._problem is not None else None
         if problem is not None:
             raise InputError(f"cannot register {label} as a {self.kind}: {problem}")
-        name = self._name_of(entry)
+        try:
+            name: object = self._name_of(entry)
+        except AttributeError:  # no type_name at all
+            name = None
         if not (isinstance(name, str) and _NAME.fullmatch(name)):
             raise InputError(f"cannot register {label}: expected a type_name of letters, digits and _, got {name!r}")
         if name in self._entries and self._entries[name] is not entry:

@@ -343,8 +343,6 @@ def end_effector_site(model: mujoco.MjModel, end_effector: EndEffectorSpec | Non
     if end_effector is not None and end_effector.body is not None:
         name = end_effector_site_name(end_effector)
     elif end_effector is not None and end_effector.site is not None:
-        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, end_effector.site) < 0:
-            raise SceneError(f"robot.end_effector.site: the model has no site named '{end_effector.site}'")
         name = end_effector.site
     elif "end_effector.site" in declared:
         name = declared["end_effector.site"]
@@ -353,8 +351,9 @@ def end_effector_site(model: mujoco.MjModel, end_effector: EndEffectorSpec | Non
     else:
         raise SceneError(f"the model has {model.nsite} sites; name the end effector in robot.end_effector")
     site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
-    if site < 0:
-        raise SceneError(f"the model has no site named '{name}'")
+    if site < 0:  # under the key that named it, where the configuration did
+        given = end_effector is not None and end_effector.body is None and end_effector.site is not None
+        raise SceneError(f"{'robot.end_effector.site: ' if given else ''}the model has no site named '{name}'")
     return site
 
 

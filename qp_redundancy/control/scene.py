@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import ConfigError, SceneError
-from .params import parse_dataclass
+from .params import float_array, parse_dataclass
 from .robot import (
     EndEffectorSpec,
     ObstacleSpec,
@@ -176,16 +176,13 @@ class Scene:
                     raise SceneError(f"cannot read scene {path}: a damaged compiled model ({warnings[0]})") from None
                 raise
         scene = cls.from_model(model, path, robot, obstacles, path_start)
-        for name, obstacle in obstacles.items():  # overrides of obstacles the model has
-            if obstacle.shape is None and obstacle.geom is None:
-                if name not in scene.obstacle_ids:
-                    has = ", ".join(scene.obstacle_ids) or "none"
-                    hint = f"no obstacle of that name in the scene (or give shape or geom); scene has: {has}"
-                    raise SceneError(f"obstacles.{name}: {hint}")
+        for name, obstacle in obstacles.items():  # new pos and radius of the model's own obstacles
+            if obstacle.shape is None:
                 try:
                     scene.move_obstacle(name, obstacle.pos, obstacle.radius)
-                except ConfigError as exc:
-                    raise SceneError(f"{exc.key}: {exc.expected}") from None
+                except ConfigError as exc:  # a name the scene lacks (the closest suggested), a bad value
+                    new = " (or give shape or geom for a new one)" if exc.key == f"obstacles.{name}" else ""
+                    raise SceneError(f"{exc.key}: {exc.expected}{new}") from None
         return scene
 
     @staticmethod
@@ -320,7 +317,9 @@ class Scene:
         except (KeyError, TypeError):
             close = difflib.get_close_matches(str(name), list(self.obstacle_ids), n=1)
             hint = f"did you mean '{close[0]}'?" if close else f"scene has: {', '.join(self.obstacle_ids) or 'none'}"
-            raise ConfigError("<arguments>", f"obstacles.{name}", f"no obstacle of that name; {hint}") from None
+            raise ConfigError(
+                "<arguments>", f"obstacles.{name}", f"no obstacle of that name in the scene; {hint}"
+            ) from None
 
     def speed_limits(self, velocity_limit: float) -> np.ndarray:
         """Per joint (model order), the smaller of ``velocity_limit`` and the robot's own
@@ -338,11 +337,7 @@ class Scene:
         """
         gid = self.obstacle_id(name)
         if pos is not None:
-            given = pos
-            try:
-                pos = np.asarray(pos, dtype=float)
-            except (TypeError, ValueError):
-                pos = np.full(1, np.nan)
+            given, pos = pos, float_array(pos)
             if pos.shape != (3,) or not np.isfinite(pos).all():
                 raise ConfigError(
                     "<arguments>", f"obstacles.{name}.pos", f"expected 3 finite coordinates, got {given!r}"

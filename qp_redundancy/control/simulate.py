@@ -13,6 +13,7 @@ from ..errors import ConfigError
 from .controllers.base import Controller, check_joint_vector, check_period
 from .kinematics import arm_obstacle_distances
 from .motion import Motion
+from .params import float_array
 from .paths import Trajectory
 from .plant import PLANTS
 from .scene import Scene, mujoco_warnings
@@ -140,10 +141,7 @@ def simulate(
     dt = check_period(dt)
     if abs(controller.dt - dt) > 1e-12 * dt:
         raise ConfigError("<arguments>", "dt", f"expected the controller's own dt = {controller.dt} s, got {dt}")
-    try:
-        limits = np.asarray(velocity_limit, dtype=float)
-    except (TypeError, ValueError):
-        limits = np.full(1, np.nan)
+    limits = float_array(velocity_limit)
     if limits.shape not in ((), (scene.nv,)) or not (np.isfinite(limits).all() and (limits > 0).all()):
         raise ConfigError(
             "<arguments>",

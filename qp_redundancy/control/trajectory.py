@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import ConfigError
+from .params import float_array
 
 # Farthest a point of the line (or an obstacle) may be from the origin (m): beyond any arm's
 # reach, and far inside the range where differences of coordinates stay exact enough.
@@ -17,17 +18,19 @@ MAX_COORDINATE_M = 1e3
 MIN_BLEND_S = 1e-6
 
 
-def _point(name: str, value: ArrayLike) -> np.ndarray:
-    try:
-        point = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        point = np.empty(0)
-    if point.shape != (3,) or not np.isfinite(point).all() or np.abs(point).max() > MAX_COORDINATE_M:
-        shown = point.tolist() if point.size else value
+def point(name: str, value: ArrayLike) -> np.ndarray:
+    """``value`` as a point (m): 3 finite coordinates within :data:`MAX_COORDINATE_M`.
+
+    Raises:
+        ConfigError: anything else, under ``name``.
+    """
+    coordinates = float_array(value)
+    if coordinates.shape != (3,) or not np.isfinite(coordinates).all() or np.abs(coordinates).max() > MAX_COORDINATE_M:
+        shown = coordinates.tolist() if coordinates.ndim and coordinates.shape != (1,) else value
         raise ConfigError(
             "<arguments>", name, f"expected 3 finite coordinates within {MAX_COORDINATE_M:g} m, got {shown!r}"
         )
-    return point
+    return coordinates
 
 
 def check_time(t: object) -> None:
@@ -149,9 +152,9 @@ class LineTrajectory:
     profile: LegProfile = field(init=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "pa", _point("pa", self.pa))
-        object.__setattr__(self, "pb", _point("pb", self.pb))
-        start = (self.pa + self.pb) / 2 if self.start is None else _point("start", self.start)
+        object.__setattr__(self, "pa", point("pa", self.pa))
+        object.__setattr__(self, "pb", point("pb", self.pb))
+        start = (self.pa + self.pb) / 2 if self.start is None else point("start", self.start)
         if isinstance(self.legs, bool) or not isinstance(self.legs, (int, np.integer)) or self.legs < 1:
             raise ConfigError("<arguments>", "legs", f"expected a whole number of legs >= 1, got {self.legs!r}")
         object.__setattr__(self, "start", start)

@@ -19,7 +19,7 @@ import numpy as np
 from .. import _gl
 from ..control.scene import Scene
 from ..errors import ConfigError, RenderError, ResultsError, SceneError, one_line
-from .config.experiment import apply_obstacle_config, experiment_from_dict
+from .config.experiment import experiment_from_dict
 from .config.trajectory import first_point
 from .progress import Progress
 from .results.files import atomic_path, read_timeseries
@@ -75,7 +75,6 @@ def _scene_of(results: Path, experiment: Any) -> Scene:
         return build_scene(experiment)
     try:
         scene = Scene.load(stored, experiment.robot, experiment.obstacles, first_point(experiment.trajectory))
-        apply_obstacle_config(experiment, scene)
     except (SceneError, ConfigError) as exc:
         if str(exc).startswith("cannot read scene"):  # the file itself is damaged
             raise ResultsError(str(exc)) from None

@@ -18,7 +18,7 @@ from ..control.paths import Trajectory
 from ..control.scene import Scene
 from ..control.simulate import RunLog, simulate
 from .config import Experiment
-from .config.experiment import apply_obstacle_config, load_scene
+from .config.experiment import load_scene
 from .config.trajectory import build_trajectory as trajectory_from_config
 from .metrics import compute_metrics
 from .progress import TICKS_PER_UPDATE, Progress
@@ -42,9 +42,7 @@ class ExperimentResult:
 
 def build_scene(experiment: Experiment) -> Scene:
     """A fresh scene: the robot, the obstacles added, moved and resized as configured."""
-    scene = load_scene(experiment)
-    apply_obstacle_config(experiment, scene)
-    return scene
+    return load_scene(experiment)
 
 
 def build_motions(experiment: Experiment, scene: Scene) -> dict[str, Motion]:

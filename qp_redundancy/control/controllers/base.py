@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Generic, TypeVar
 import numpy as np
 
 from ...errors import ConfigError, InputError, one_line
-from ..params import join, parse_dataclass
+from ..params import float_array, join, parse_dataclass
 from ..registry import Registry
 from ..state import Event
 
@@ -142,10 +142,7 @@ class Controller(abc.ABC, Generic[P]):
         vectors = {}
         for name, unit in (("position", "m"), ("velocity", "m/s"), ("acceleration", "m/s^2")):
             value = getattr(reference, name)
-            try:
-                vectors[name] = np.asarray(value, dtype=float)
-            except (TypeError, ValueError):
-                vectors[name] = np.full(1, np.nan)
+            vectors[name] = float_array(value)
             if vectors[name].shape != (3,) or not np.isfinite(vectors[name]).all():
                 raise InputError(f"reference.{name}: expected 3 finite numbers ({unit}), got {one_line(value, 80)}")
         return dataclasses.replace(state, q=q), dataclasses.replace(reference, **vectors)
@@ -180,12 +177,9 @@ def check_joint_vector(value: object, nv: int, what: str) -> np.ndarray:
     Raises:
         InputError: another size, not numbers, or not finite; the message names ``what``.
     """
-    try:
-        q = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{what}: expected {nv} joint positions (rad), got {one_line(value, 80)}") from None
+    q = float_array(value)
     if q.shape != (nv,):
-        raise InputError(f"{what}: expected {nv} joint positions (rad), got an array of shape {q.shape}")
+        raise InputError(f"{what}: expected {nv} joint positions (rad), got {one_line(value, 80)}")
     if not np.isfinite(q).all():
         raise InputError(f"{what}: expected finite joint positions (rad), got {one_line(q, 120)}")
     return q
@@ -195,8 +189,6 @@ def _not_a_controller_type(entry: object) -> str | None:
     """Why ``entry`` cannot be a controller type (None: it can)."""
     if not (isinstance(entry, type) and issubclass(entry, Controller)):
         return "expected a subclass of Controller"
-    if not isinstance(getattr(entry, "type_name", None), str):
-        return "expected a type_name (str)"
     if not dataclasses.is_dataclass(getattr(entry, "params_type", None)):
         return "expected a dataclass params_type"
     return None

@@ -179,8 +179,6 @@ def _not_a_task_type(entry: object) -> str | None:
         return "expected a subclass of TaskSpec"
     if not dataclasses.is_dataclass(entry):
         return "expected a dataclass (its fields are the task's parameters)"
-    if not isinstance(getattr(entry, "type_name", None), str):
-        return "expected a type_name (str)"
     return None
 
 

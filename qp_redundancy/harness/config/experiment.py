@@ -8,7 +8,6 @@ step).
 
 from __future__ import annotations
 
-import difflib
 import importlib
 import importlib.util
 import math
@@ -281,26 +280,11 @@ def experiment_from_dict(
         key = exc.key if exc.source != "<arguments>" or exc.key == "periods" else f"trajectory.{exc.key}"
         raise ConfigError(source, key, exc.expected) from None
     experiment.scene_digest = scene_digest(scene)
-    names = list(scene.obstacle_ids)
-    for name in experiment.obstacles:
-        if name not in names:
-            close = difflib.get_close_matches(name, names, n=1)
-            hint = f"did you mean '{close[0]}'?" if close else f"scene has: {', '.join(names) or 'none'}"
-            raise ConfigError(
-                source, f"obstacles.{name}", f"no obstacle of that name in the scene (or give shape or geom); {hint}"
-            )
-    try:  # what the run will do, done once here: a box given a radius fails now
-        apply_obstacle_config(experiment, scene)
-    except (SceneError, ConfigError) as exc:
-        where = next(
-            (f"obstacles.{n}.radius" for n, o in experiment.obstacles.items() if o.radius is not None), "obstacles"
-        )
-        raise ConfigError(source, where, str(exc)) from None
     rough_s = (1 + 2 * float(experiment.periods)) * experiment.trajectory.leg_time
     if rough_s / experiment.dt < MAX_CHECKED_TICKS:  # beyond, the cost budget refuses the run
         experiment.duration_s = check_path(experiment, scene, source)
         check_motion_values(experiment, scene, experiment.duration_s, source)
-    apply_obstacle_config(experiment, scene, at_start=True)
+    move_to_motion_start(experiment, scene)
     try:
         if check_start:
             scene.check_start()
@@ -331,7 +315,8 @@ def experiment_from_dict(
 
 
 def load_scene(experiment: Experiment) -> Scene:
-    """The experiment's scene as compiled: its robot and obstacles (before overrides).
+    """The experiment's scene as compiled: its robot and obstacles, moved and resized as
+    configured.
 
     Raises:
         SceneError: the model or the robot block does not fit.
@@ -341,17 +326,13 @@ def load_scene(experiment: Experiment) -> Scene:
     )
 
 
-def apply_obstacle_config(experiment: Experiment, scene: Scene, at_start: bool = False) -> None:
-    """Move and resize the scene's obstacles as configured (new shapes are already in
-    place); with ``at_start``, then to where their motion has them at t = 0."""
-    scene.apply_obstacles(
-        {n: {"pos": o.pos, "radius": o.radius} for n, o in experiment.obstacles.items() if o.shape is None}
-    )
-    if at_start:
-        for name, obstacle in experiment.obstacles.items():
-            if obstacle.motion is not None:
-                start = build_motion(obstacle.motion, scene.obstacle_position(name)).position(0.0)
-                scene.move_obstacle(name, start)
+def move_to_motion_start(experiment: Experiment, scene: Scene) -> None:
+    """Move each obstacle with a motion law to where it has it at t = 0 (positions and radii
+    as configured are the scene's already: :func:`load_scene`)."""
+    for name, obstacle in experiment.obstacles.items():
+        if obstacle.motion is not None:
+            start = build_motion(obstacle.motion, scene.obstacle_position(name)).position(0.0)
+            scene.move_obstacle(name, start)
 
 
 def builtin_experiments() -> dict[str, Path]:

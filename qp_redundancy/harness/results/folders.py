@@ -151,12 +151,20 @@ def check_output_folder(path: Path) -> Path:
     # leave room for that name, and try both places for real (permissions are not all a
     # mode bit says: read-only mounts, immutable folders, quotas).
     for place in (parent, absolute):
-        if place.is_dir():
-            try:
-                tempfile.TemporaryDirectory(dir=place, prefix=".qp-redundancy-probe-").cleanup()
-            except OSError as exc:
-                raise ResultsError(f"{path}: cannot write in {place} ({exc.strerror or exc})") from None
+        problem = write_problem(place) if place.is_dir() else None
+        if problem is not None:
+            raise ResultsError(f"{path}: cannot write in {place} ({problem})")
     return path
+
+
+def write_problem(folder: Path) -> str | None:
+    """Why nothing can be written in ``folder``, tried for real (a read-only mount or an
+    immutable folder passes a permission check); None when something can."""
+    try:
+        tempfile.TemporaryDirectory(dir=folder, prefix=".qp-redundancy-probe-").cleanup()
+    except OSError as exc:
+        return str(exc.strerror or exc)
+    return None
 
 
 def umask() -> int:

@@ -3,10 +3,12 @@ configuration, package versions, machine)."""
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import platform
 import sys
+from collections.abc import Callable
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -73,10 +75,11 @@ def _check_timeseries(folder: Path, results: dict[str, Any]) -> None:
             )
 
 
-def _run_sections(folder: Path) -> list[str]:
+def _run_sections(folder: Path, check_series: bool = True) -> list[str]:
     document = json.loads((folder / "metrics.json").read_text(), parse_constant=_strict)
     results = document["controllers"]
-    _check_timeseries(folder, results)
+    if check_series:
+        _check_timeseries(folder, results)
     title = document["config"].get("name", folder.name) + (" (partial)" if document.get("partial") else "")
     parts = [f"# {title}", "", *provenance_lines(document.get("provenance")), "", summary_table(results), ""]
     parts += ["## What the figures are", "", *definition_lines(results), ""]
@@ -133,14 +136,17 @@ def _benchmark_sections(folder: Path) -> list[str]:
     return parts
 
 
-def render_report(folder: Path) -> str:
-    """The text of ``folder``/report.md for a run folder (metrics.json) or a sweep folder."""
+def render_report(folder: Path, check_series: bool = True) -> str:
+    """The text of ``folder``/report.md for a run folder (metrics.json) or a sweep folder;
+    ``check_series=False`` leaves out counting a run's time series (for the run that has
+    just written them)."""
     folder = Path(folder)
     problem = path_problem(folder)
     if problem is not None:
         raise ResultsError(f"{shown_path(folder)}: {problem}")
+    read: Callable[[Path], list[str]]
     if (folder / "metrics.json").is_file():
-        document, read = folder / "metrics.json", _run_sections
+        document, read = folder / "metrics.json", functools.partial(_run_sections, check_series=check_series)
     elif (folder / "sweep.json").is_file():
         document, read = folder / "sweep.json", _sweep_sections
     elif (folder / "benchmark.json").is_file():
