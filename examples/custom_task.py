@@ -28,7 +28,6 @@ from qp_redundancy.control.kinematics import Kinematics
 from qp_redundancy.control.params import Gt
 from qp_redundancy.control.tasks import BuildContext, TaskSpec, unitless_gain
 from qp_redundancy.errors import ConfigError
-from qp_redundancy.harness.config.experiment import BUILTIN_SCENES
 
 
 class BodyHeightTask(mink.Task):
@@ -65,7 +64,7 @@ class BodyHeightSpec(TaskSpec):
 
 
 if __name__ == "__main__":
-    scene = Scene.load(BUILTIN_SCENES / "xarm7_obstacles.xml")
+    scene = Scene.load("xarm7_obstacles")  # a shipped scene, found by name from any folder
     tasks = {"elbow_down": {"type": "body_height", "body": "link4", "height": 0.40, "cost": 0.5}}
     controller = WeightedQpController(dt=0.01, tasks=tasks)
     trajectory = LineTrajectory.for_periods([0.617, -0.2, 0.199], [0.617, 0.2, 0.199], periods=1)

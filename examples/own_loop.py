@@ -8,10 +8,9 @@ from __future__ import annotations
 import numpy as np
 
 from qp_redundancy import HierarchicalQpController, LineTrajectory, Scene, State
-from qp_redundancy.harness.config.experiment import BUILTIN_SCENES
 
 dt = 0.01  # s
-scene = Scene.load(BUILTIN_SCENES / "xarm7_obstacles.xml")
+scene = Scene.load("xarm7_obstacles")  # a shipped scene, found by name from any folder
 controller = HierarchicalQpController(dt=dt, levels=[["ee"], ["avoid_red", "avoid_green"], ["posture"]])
 trajectory = LineTrajectory.for_periods([0.617, -0.2, 0.199], [0.617, 0.2, 0.199], periods=1)
 

@@ -154,7 +154,7 @@ def _run(args: argparse.Namespace) -> int:
     from .harness.runner import default_out_dir, run_and_save
 
     experiment = load_experiment(args.config, args.overrides)
-    out_dir = check_output_folder(args.out or default_out_dir(experiment))
+    out_dir = check_output_folder(args.out or default_out_dir(experiment), experiment.input_files())
     check_budget(experiment, args.max_ticks, args.max_memory_gb)
     if args.render:
         from .control.scene import Scene
@@ -240,7 +240,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
     check_batch_options(args)
     sweep = load_sweep(find_config(args.config), args.overrides)
-    out_dir = check_output_folder(args.out or Path("results") / sweep.name)
+    out_dir = check_output_folder(args.out or Path("results") / sweep.name, sweep.input_files())
     for point in sweep.points:
         check_budget(point.experiment, args.max_ticks, args.max_memory_gb)
     replaced = describe_results(out_dir)  # a sweep's cached points are reused and its tables rewritten
@@ -283,7 +283,7 @@ def _benchmark(args: argparse.Namespace) -> int:
     check_batch_options(args)
     started = time.perf_counter()
     suite = load_suite(find_config(args.config), args.overrides)
-    out_dir = check_output_folder(args.out or Path("results") / suite.name)
+    out_dir = check_output_folder(args.out or Path("results") / suite.name, suite.input_files())
     for scene in suite.scenes:  # each scene is one run of every controller, in one worker
         check_budget(scene.experiment, args.max_ticks, args.max_memory_gb)
     check_engine(args.engine, args.address)

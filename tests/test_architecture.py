@@ -232,6 +232,37 @@ def test_a_task_type_defined_outside_the_package_runs_from_yaml(tmp_path: Path) 
     assert abs(final_wrist_height("wrist_low") - 0.25) < abs(final_wrist_height("plain") - 0.25)
 
 
+def test_a_plugin_imported_twice_recorded_whole_and_hashed_by_its_code(tmp_path: Path) -> None:
+    import importlib.util
+    import json
+
+    from qp_redundancy.harness.benchmark.definition import scene_hash
+    from qp_redundancy.harness.config import load_experiment
+    from qp_redundancy.harness.sweep.definition import config_hash
+
+    plugin = tmp_path / "wrist_task_twice.py"
+    plugin.write_text(PLUGIN.replace("wrist_height_test", "wrist_height_twice"))
+    # A script imports the plugin itself, then loads an experiment naming the same file.
+    spec = importlib.util.spec_from_file_location("wrist_task_twice", plugin)
+    assert spec is not None and spec.loader is not None
+    module = sys.modules["wrist_task_twice"] = importlib.util.module_from_spec(spec)  # as `import` does
+    spec.loader.exec_module(module)
+    config = tmp_path / "exp.yaml"
+    config.write_text(
+        "plugins: [wrist_task_twice.py]\nperiods: 1\n"
+        "controllers: {q: {type: weighted_qp, tasks: {w: {type: wrist_height_twice}}}}\n"
+    )
+    experiment = load_experiment(config)
+    assert experiment.plugins == [str(plugin.resolve())]  # recorded so that it loads from anywhere
+    out = tmp_path / "out"
+    assert main(["run", str(config), "--out", str(out), "--quiet"]) == 0
+    assert json.loads((out / "metrics.json").read_text())["config"]["plugins"] == [str(plugin.resolve())]
+    before = (config_hash(experiment), scene_hash(experiment, None))
+    plugin.write_text(plugin.read_text() + "\n# the law edited\n")
+    after = load_experiment(config)
+    assert config_hash(after) != before[0] and scene_hash(after, None) != before[1]  # no stale cache
+
+
 def test_an_unknown_plugin_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     config = tmp_path / "exp.yaml"
     config.write_text("plugins: [missing.py]\ncontrollers: {p: {type: pseudoinverse}}\n")

@@ -124,6 +124,11 @@ def test_rows_are_cached_resumed_and_forced(tmp_path) -> None:
     assert resumed.cached == 1 and without_timing(resumed.results) == without_timing(first.results)
     cached_key = json.loads(caches[1].read_text())["config"]
     assert cached_key["index"] in {s.index for s in suite.scenes}
+    document = json.loads(caches[1].read_text())
+    document["result"] = "oops"  # edited by hand, its configuration still the scene's
+    caches[1].write_text(json.dumps(document))
+    edited = run_benchmark(suite, out, workers=2)  # named in a warning and recomputed, not used
+    assert edited.cached == 1 and without_timing(edited.results) == without_timing(first.results)
     forced = run_benchmark(suite, out, workers=2, force=True)
     assert forced.cached == 0 and len(forced.results) == 2
     rows = scene_rows(forced)

@@ -43,7 +43,14 @@ def assert_one_line_error(code: int, err: str) -> None:
 
 @pytest.mark.parametrize(
     "occupant",
-    ["user_file", "user_folder_of_configs", "a_file_not_a_folder", "working_folder", "parent_of_working_folder"],
+    [
+        "user_file",
+        "user_folder_of_configs",
+        "a_file_not_a_folder",
+        "working_folder",
+        "parent_of_working_folder",
+        "user_folder_with_result_like_names",
+    ],
 )
 def test_out_never_touches_a_folder_it_did_not_create(tmp_path, capsys, monkeypatch, occupant) -> None:
     work = tmp_path / "work"
@@ -52,6 +59,11 @@ def test_out_never_touches_a_folder_it_did_not_create(tmp_path, capsys, monkeypa
     (work / "configs").mkdir()
     (work / "configs" / "compare.yaml").write_text("name: mine\n")
     (work / "notes.txt").write_text("notes")
+    # Only names the tool writes, but a metrics.json of the user's own: not a results folder.
+    (work / "figures").mkdir()
+    (work / "figures" / "metrics.json").write_text('{"mine": 1}')
+    (work / "figures" / "fig1.png").write_text("x")
+    (work / "figures" / "summary.md").write_text("# my notes")
     monkeypatch.chdir(work)
     config = write_config(tmp_path, quick_config())
     out = {
@@ -60,6 +72,7 @@ def test_out_never_touches_a_folder_it_did_not_create(tmp_path, capsys, monkeypa
         "a_file_not_a_folder": "notes.txt",
         "working_folder": ".",
         "parent_of_working_folder": "..",
+        "user_folder_with_result_like_names": "figures",
     }[occupant]
     before = tree(tmp_path)
     code, err = run(["run", str(config), "--out", out, "--quiet"], capsys)
@@ -101,6 +114,11 @@ def test_a_rerun_replaces_a_results_folder_and_keeps_the_run_before(tmp_path, ca
     assert gains == [140, 120]
     assert is_results_folder(out) and is_results_folder(out / PREVIOUS)
     assert not (out / PREVIOUS / PREVIOUS).exists()  # only the run before is kept
+    # A folder an older version wrote (no marker, the tool's metrics.json) is still replaced.
+    (out / ".qp-redundancy-results").unlink()
+    assert is_results_folder(out)
+    (out / "metrics.json").write_text('{"controllers": {}}')
+    assert not is_results_folder(out)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["empty", "exp.yaml"]  # no staging left
 
 
@@ -175,6 +193,46 @@ def test_an_interrupt_while_writing_removes_the_staging_folder_and_keeps_the_old
         commit_folder(out, interrupted)
     assert (out / "tag.txt").read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_a_results_folder_holding_an_input_of_the_run_is_refused(tmp_path, capsys) -> None:
+    out = tmp_path / "out"
+    config = write_config(tmp_path, quick_config())
+    assert main(["run", str(config), "--out", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    inside = out / "my_experiment.yaml"  # the user keeps the experiment beside its results
+    inside.write_text(config.read_text())
+    before = tree(out)
+    code, err = run(["run", str(inside), "--out", str(out), "--quiet"], capsys)
+    assert_one_line_error(code, err)
+    assert "my_experiment.yaml, which this command reads" in err, err
+    assert tree(out) == before
+
+
+def test_a_folder_a_sweep_is_writing_in_is_refused_to_every_other_command(tmp_path, capsys) -> None:
+    out = tmp_path / "busy"
+    holder = (
+        "import sys; from qp_redundancy.harness.results.folders import open_results_folder\n"
+        "from qp_redundancy.harness.results.locks import writing_in\n"
+        f"open_results_folder({str(out)!r}, 'sweep')\n"
+        f"with writing_in({str(out)!r}):\n    print('ready', flush=True); sys.stdin.read()\n"
+    )
+    process = subprocess.Popen(
+        [sys.executable, "-c", holder], cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert process.stdout is not None and process.stdout.readline().strip() == "ready"
+        config = str(write_config(tmp_path, quick_config()))
+        before = tree(out)
+        for args in (["run", config, "--quiet"], ["sweep", str(ROOT / "experiments" / "sweep_qp_weights.yaml")]):
+            code, err = run([*args, "--out", str(out)], capsys)
+            assert_one_line_error(code, err)
+            assert "in use" in err, err
+        assert tree(out) == before  # the sweep's folder is left as it is
+    finally:
+        process.communicate("")
+    assert main(["run", config, "--out", str(out), "--quiet"]) == 0  # free again: replaced as usual
+    assert (out / PREVIOUS / ".qp-redundancy-results").is_file()
 
 
 def _start(args: list[str], cwd: Path) -> subprocess.Popen:
@@ -326,12 +384,17 @@ def test_ctrl_c_at_start_up_prints_no_traceback(tmp_path) -> None:
         assert not any(p.name.startswith(".") for p in tmp_path.iterdir())
 
 
-def test_a_results_folder_of_an_older_version_is_recognised_by_its_files_alone(tmp_path, capsys) -> None:
+def test_a_results_folder_of_an_older_version_is_recognised_by_its_files_and_record(tmp_path, capsys) -> None:
     config = str(write_config(tmp_path, quick_config()))
     legacy = tmp_path / "legacy"
     legacy.mkdir()
     for name in ("metrics.json", "summary.md", "timeseries_pinv.csv", "ee_error.png"):
         (legacy / name).write_text("old")
+    # The tool's names, but a metrics.json the tool did not write: the user's, left alone.
+    code, err = run(["run", config, "--out", str(legacy), "--quiet"], capsys)
+    assert_one_line_error(code, err)
+    assert (legacy / "summary.md").read_text() == "old" and not (legacy / PREVIOUS).exists()
+    (legacy / "metrics.json").write_text(json.dumps({"controllers": {}, "provenance": {"version": "0.1.0"}}))
     assert main(["run", config, "--out", str(legacy), "--quiet"]) == 0
     assert (legacy / PREVIOUS / "summary.md").read_text() == "old"
     capsys.readouterr()

@@ -499,16 +499,16 @@ def test_ray_missing_leaves_no_results_folder(tmp_path, capsys, monkeypatch) -> 
     assert not out.exists()
 
 
-def refused_batch(capsys, tmp_path, command: str, body: dict) -> str:
-    """Run a sweep or a benchmark suite over the quick base; assert one error line naming
-    the file, exit 2 and nothing written."""
+def refused_batch(capsys, tmp_path, command: str, body: dict, extra: tuple[str, ...] = ()) -> str:
+    """Run a sweep or a benchmark suite over the quick base (``extra``: more command-line
+    words); assert one error line naming the file, exit 2 and nothing written."""
     write_config(tmp_path, quick_config(), "base.yaml")
     head = {"name": "b", "base": "base.yaml"}
     head |= {"grid": {"controllers.pinv.k1": [100]}} if command == "sweep" else {"seed": 1, "scenes": 1}
     path = tmp_path / f"{command}.yaml"
     path.write_text(yaml.safe_dump({**head, **body}, sort_keys=False))  # a tied key follows its base
     out = tmp_path / "out"
-    code, err = run([command, str(path), "--out", str(out), "--workers", "1"], capsys)
+    code, err = run([command, str(path), "--out", str(out), "--workers", "1", *extra], capsys)
     assert code == 2, err
     assert err.startswith(f"error: {path}") and err.count("\n") == 1 and len(err) < 1000, err
     assert not out.exists()
@@ -641,6 +641,10 @@ def test_report_and_render_refuse_what_they_cannot_read(tmp_path, capsys) -> Non
     (out / "metrics.json").write_text(metrics.replace('"ticks": 61', '"ticks": NaN'))
     code, err = run(["report", str(out)], capsys)
     assert code == 2 and "NaN is not JSON" in err, err
+    for ticks, said in (("1e999", "not a finite number"), ('"61"', "no tick count"), ("-1", "no tick count")):
+        (out / "metrics.json").write_text(metrics.replace('"ticks": 61', f'"ticks": {ticks}'))
+        code, err = run(["report", str(out)], capsys)
+        assert code == 2 and err.count("\n") == 1 and said in err, (ticks, err)
     (out / "metrics.json").write_text(metrics)
     for damage in ("", csv_text.splitlines()[0] + "\n", csv_text[: len(csv_text) // 2], None):
         if damage is None:
@@ -674,6 +678,7 @@ def test_report_and_render_refuse_what_they_cannot_read(tmp_path, capsys) -> Non
         ["--gif", "--out", str(tmp_path / "x.mp4")],
         ["--out", str(tmp_path)],
         ["--frame", "inf"],
+        ["--frame", "0.1", "--out", str(tmp_path / "exp.yaml" / "x.png")],  # under a file: before rendering
     ):
         code, err = run(["render", str(out), *args], capsys)
         assert code == 2 and "Traceback" not in err, (args, err)
@@ -713,6 +718,31 @@ def reset_pinv(scene):
     controller = PseudoinverseController(0.01)
     controller.reset(scene, scene.q0.copy())
     return controller
+
+
+def test_numpy_numbers_are_numbers_to_the_python_api(scene) -> None:
+    from qp_redundancy import circle_path
+    from qp_redundancy.control.controllers import PseudoinverseController, SafeQpController, WeightedQpController
+    from qp_redundancy.control.simulate import simulate
+    from qp_redundancy.control.trajectory import LineTrajectory
+
+    pa, pb = [0.617, -0.2, 0.199], [0.617, 0.2, 0.199]
+    line = LineTrajectory.for_periods(pa, pb, np.int64(0), leg_time=np.float32(0.5), blend=np.array(0.1))
+    assert line.duration == 0.5 and type(line.profile.leg_time) is float
+    controller = PseudoinverseController(np.array(0.01), k1=np.int64(100), kc=np.float32(10.0))
+    assert controller.dt == 0.01 and type(controller.params.k1) is float and controller.params.k1 == 100.0
+    weighted = WeightedQpController(np.float32(0.01), damping=np.float32(1e-4), tasks={"ee": {"gain": np.int64(30)}})
+    assert weighted.params.tasks["ee"].gain == 30.0
+    assert SafeQpController(0.01, posture_map_points=np.int64(5)).params.posture_map_points == 5
+    assert np.allclose(line(np.array(0.25)).position, line(0.25).position)
+    assert circle_path([0.5, 0, 0.3], np.float32(0.05), [1, 0, 0], np.int64(0), 1.0, 0.1, np.int64(1)).duration > 0
+    log = simulate(scene, controller, line, 0.01, progress_every=np.int64(5))
+    assert log.ticks == 51 and np.isfinite(log.q).all()
+    for flag in (True, np.bool_(True)):  # a boolean is no number
+        with pytest.raises(InputError):
+            PseudoinverseController(0.01, k1=flag)
+    with pytest.raises(InputError):
+        SafeQpController(0.01, posture_map_points=np.float64(5.0))
 
 
 def test_the_python_api_raises_the_projects_own_errors(scene) -> None:
@@ -917,13 +947,14 @@ def test_a_results_file_the_disk_refuses_is_one_line_and_leaves_nothing(tmp_path
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out")]
 
 
-def _model_file(folder, name: str, joint: str = 'range="-3 3"', site: str = 'pos="0 0 0.3"') -> str:
-    """A one-joint arm with a capsule and a site, with the joint's and site's attributes given."""
+def _model_file(folder, name: str, joint: str = 'range="-3 3"', site: str = 'pos="0 0 0.3"', extra: str = "") -> str:
+    """A one-joint arm with a capsule and a site, with the joint's and site's attributes given
+    (and ``extra`` elements after the worldbody)."""
     path = folder / name
     path.write_text(
         '<mujoco><worldbody><body name="base"><joint name="j1" type="hinge" axis="0 0 1" '
         f'{joint}/><geom name="g1" type="capsule" fromto="0 0 0 0 0 0.3" size="0.04"/>'
-        f'<site name="tip" {site}/></body></worldbody></mujoco>'
+        f'<site name="tip" {site}/></body></worldbody>{extra}</mujoco>'
     )
     return str(path)
 
@@ -939,6 +970,7 @@ def _model_file(folder, name: str, joint: str = 'range="-3 3"', site: str = 'pos
         "end_effector_site_missing",
         "joint_range_reversed",
         "nan_in_the_model",
+        "equality_constraint_in_the_model",
         "model_is_a_folder",
         "sphere_without_pos",
         "box_with_two_sizes",
@@ -953,6 +985,9 @@ def _model_file(folder, name: str, joint: str = 'range="-3 3"', site: str = 'pos
         "obstacle_name_with_equals",
         "orientation_from_a_path_that_gives_none",
         "set_key_with_a_space",
+        "shape_key_on_an_obstacle_of_the_model",
+        "geom_under_the_name_of_an_obstacle_of_the_model",
+        "motion_key_its_type_does_not_read",
     ],
 )
 def test_bad_input_is_named_under_its_own_key(tmp_path, capsys, monkeypatch, case) -> None:
@@ -995,6 +1030,16 @@ def test_bad_input_is_named_under_its_own_key(tmp_path, capsys, monkeypatch, cas
             [],
             "robot.model",
         ),
+        "equality_constraint_in_the_model": (  # the joint locked: kinematic control would ignore it
+            quick_config(
+                robot={
+                    "model": _model_file(tmp_path, "e.xml", extra='<equality><joint joint1="j1"/></equality>'),
+                    **small,
+                }
+            ),
+            [],
+            "robot.model",
+        ),
         "model_is_a_folder": (quick_config(robot={"model": str(tmp_path)}), [], "robot.model"),
         "sphere_without_pos": (
             quick_config(obstacles={"ball": {"shape": "sphere", "radius": 0.05}}),
@@ -1022,6 +1067,21 @@ def test_bad_input_is_named_under_its_own_key(tmp_path, capsys, monkeypatch, cas
             "obstacles.c.axis",
         ),
         "dt_longer_than_any_blend": (quick_config(), ["dt=5"], ": dt:"),
+        "shape_key_on_an_obstacle_of_the_model": (  # it was dropped without a word
+            quick_config(),
+            ["obstacles.obstacle_red.half_height=0.05"],
+            "obstacles.obstacle_red.half_height",
+        ),
+        "motion_key_its_type_does_not_read": (  # a constant velocity by default: amplitude was dropped
+            quick_config(),
+            ["obstacles.obstacle_red.motion={velocity: [0, 0.01, 0], amplitude: 0.05}"],
+            "obstacles.obstacle_red.motion.amplitude",
+        ),
+        "geom_under_the_name_of_an_obstacle_of_the_model": (  # the red cylinder would stop counting
+            quick_config(),
+            ["obstacles.obstacle_red.geom=obstacle_green"],
+            "obstacles.obstacle_red.geom",
+        ),
         "collision_limit_inside_out": (
             quick_config(
                 controllers={
@@ -1090,6 +1150,12 @@ def test_a_sweep_that_would_lose_or_misplace_something_is_refused(tmp_path, caps
     assert not out.exists() and not list(tmp_path.rglob("*.png"))
 
 
+@pytest.mark.parametrize(("command", "key"), [("benchmark", "scenes"), ("sweep", "studies")])
+def test_set_of_a_batch_files_own_key_says_so(tmp_path, capsys, command, key) -> None:
+    err = refused_batch(capsys, tmp_path, command, {}, ("--set", f"{key}=2"))
+    assert f"{key!r} is the {'suite' if command == 'benchmark' else 'sweep'}'s own" in err, err
+
+
 def test_a_benchmark_sampling_one_key_twice_is_refused(tmp_path, capsys) -> None:
     sample = {"controllers.pinv.k1": {"uniform": [50, 100]}, "controllers.p*.k1": {"uniform": [100, 150]}}
     err = refused_batch(capsys, tmp_path, "benchmark", {"sample": sample})
@@ -1106,6 +1172,10 @@ def test_a_benchmark_sampling_one_key_twice_is_refused(tmp_path, capsys) -> None
         ({"zip": {"controllers.pinv.k1": [1, 2], "controllers.pinv.k2": 5}}, "zip.controllers.pinv.k2"),
         ({"grid": {"controllers.pinx.k1": [100]}}, "controllers.pinx.type"),  # a misspelt controller
         ({"gird": {"controllers.pinv.k1": [100]}}, "gird"),
+        (  # 2 x 60,000 points: each study within the limit, the sweep not (counted before building)
+            {"studies": {f"s{i}": {"grid": {"controllers.pinv.k1": [1] * 600, "dt": [0.01] * 100}} for i in (1, 2)}},
+            "studies.s2",
+        ),
     ],
 )
 def test_a_sweep_names_the_key_that_is_wrong(tmp_path, capsys, body, key) -> None:

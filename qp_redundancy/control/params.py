@@ -89,10 +89,27 @@ def unknown_key(source: str, key: str, name: str, valid: list[str]) -> ConfigErr
     return ConfigError(source, join(key, name), f"unknown key; {hint}")
 
 
+def plain_number(value: object, integer: bool = False) -> int | float | None:
+    """``value`` as a Python int (``integer``) or float where it is one: Python's int and
+    float, numpy's integer and floating scalars and 0-d arrays of them (what numpy code hands
+    over); None for anything else, booleans included (True is no gain, nor a count)."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)):
+        return None
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if not integer and isinstance(value, (float, np.floating)):
+        return float(value)
+    return None
+
+
 def _number(source: str, key: str, value: Any, integer: bool) -> float | int:
     kind = "an integer" if integer else "a number"
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
+    number = plain_number(value, integer)
+    if number is None:
         raise ConfigError(source, key, f"expected {kind}, got {value!r}")
+    value = number
     try:  # an integer too large for a float overflows here, not later
         finite = math.isfinite(value) and (integer or math.isfinite(float(value)))
     except OverflowError:

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import ConfigError
-from .params import float_array
+from .params import float_array, plain_number
 from .trajectory import MAX_COORDINATE_M, LegProfile, LineTrajectory, Sample, check_time, point
 
 
@@ -155,9 +155,10 @@ def _unit_quaternion(q: ArrayLike, name: str = "orientation") -> np.ndarray:
 
 
 def _count(value: object, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+    count = plain_number(value, integer=True)
+    if count is None or count < 1:
         raise ConfigError("<arguments>", name, f"expected a whole number >= 1, got {value!r}")
-    return int(value)
+    return int(count)
 
 
 def waypoint_path(
@@ -219,12 +220,14 @@ def circle_path(
     ``start_angle`` (rad, from the in-plane axis u = normalize(e x n), e the world axis least
     aligned with n), counter-clockwise about n; an approach leg from ``arm_start`` first."""
     center, n = point("center", center), point("normal", normal)
-    if not (isinstance(radius, (int, float)) and 0 < radius <= MAX_COORDINATE_M):
+    given_radius, given_angle = radius, start_angle
+    radius, start_angle = plain_number(radius), plain_number(start_angle)  # type: ignore[assignment]
+    if not (radius is not None and 0 < radius <= MAX_COORDINATE_M):
         raise ConfigError(
-            "<arguments>", "radius", f"expected a radius > 0 within {MAX_COORDINATE_M:g} m, got {radius!r}"
+            "<arguments>", "radius", f"expected a radius > 0 within {MAX_COORDINATE_M:g} m, got {given_radius!r}"
         )
-    if not (isinstance(start_angle, (int, float)) and np.isfinite(start_angle)):
-        raise ConfigError("<arguments>", "start_angle", f"expected a finite angle (rad), got {start_angle!r}")
+    if not (start_angle is not None and np.isfinite(start_angle)):
+        raise ConfigError("<arguments>", "start_angle", f"expected a finite angle (rad), got {given_angle!r}")
     if not float(np.abs(n).max()) >= 1e-9:
         raise ConfigError("<arguments>", "normal", f"expected a non-zero normal, got {normal!r}")
     laps = _count(laps, "laps")

@@ -8,6 +8,8 @@ the package registers its own types the same way.
 from __future__ import annotations
 
 import difflib
+import inspect
+import os
 import re
 from collections.abc import Callable, Iterator, Mapping
 from typing import Generic, TypeVar
@@ -17,6 +19,17 @@ from ..errors import ConfigError, InputError
 T = TypeVar("T")
 # A type name as a configuration writes it after ``type:``.
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def _origin(entry: object) -> tuple[str, str] | None:
+    """Where a class is defined: its qualified name and its file (None if it has none)."""
+    if not isinstance(entry, type):
+        return None
+    try:
+        path = inspect.getfile(entry)
+    except (TypeError, OSError):
+        return None
+    return entry.__qualname__, os.path.realpath(path)
 
 
 class Registry(Mapping[str, T], Generic[T]):
@@ -50,7 +63,10 @@ class Registry(Mapping[str, T], Generic[T]):
             name = None
         if not (isinstance(name, str) and _NAME.fullmatch(name)):
             raise InputError(f"cannot register {label}: expected a type_name of letters, digits and _, got {name!r}")
-        if name in self._entries and self._entries[name] is not entry:
+        taken = self._entries.get(name)
+        # The same class of the same file, imported again (``import plugin`` in a script whose
+        # experiment also names plugin.py): the later definition replaces the earlier.
+        if taken is not None and taken is not entry and (_origin(taken) is None or _origin(taken) != _origin(entry)):
             raise InputError(f"{self.kind} '{name}' is already registered")
         self._entries[name] = entry
         return entry

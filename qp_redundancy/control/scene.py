@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import difflib
-from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -13,7 +12,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import ConfigError, SceneError
-from .params import float_array, parse_dataclass
+from .model_file import check_model, mujoco_warnings, shipped_scene
+from .params import float_array, parse_dataclass, plain_number
 from .robot import (
     EndEffectorSpec,
     ObstacleSpec,
@@ -55,49 +55,6 @@ def _specs(robot: object, obstacles: object) -> tuple[RobotSpec | None, dict[str
         for name, spec in (obstacles or {}).items()
     }
     return robot, specs
-
-
-@contextmanager
-def mujoco_warnings() -> Iterator[list[str]]:
-    """MuJoCo's warnings during the block, collected into a list instead of printed and
-    appended to MUJOCO_LOG.TXT in the working folder (the previous handler is restored)."""
-    collected: list[str] = []
-    previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(lambda message: collected.append(" ".join(str(message).split())))
-    try:
-        yield collected
-    finally:
-        mujoco.set_mju_user_warning(previous)
-
-
-# The model's numbers that kinematics and distances read: a NaN in any (MuJoCo compiles an
-# MJCF holding one, with a warning) would make every tick's solve fail.
-_FINITE_FIELDS = (
-    "body_pos", "body_quat", "body_ipos", "body_iquat", "jnt_pos", "jnt_axis", "jnt_range", "geom_pos",
-    "geom_quat", "geom_size", "site_pos", "site_quat", "body_mass", "body_inertia", "dof_damping",
-    "dof_armature", "key_qpos", "qpos0",
-)  # fmt: skip
-
-
-def check_model(model: mujoco.MjModel) -> None:
-    """Raise SceneError for a joint other than a hinge or a slide (a free or ball joint makes
-    positions and velocities of different sizes, which no controller here handles), for a
-    joint range whose lower end is above its upper end (MuJoCo leaves such a joint unlimited
-    without a word), and for a model number that is not finite."""
-    for name in _FINITE_FIELDS:
-        if not np.isfinite(getattr(model, name)).all():
-            raise SceneError(f"the model holds a value that is not finite (NaN or inf) in {name}")
-    movable = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
-    for j in range(model.njnt):
-        lower, upper = model.jnt_range[j]
-        if lower > upper:
-            raise SceneError(f"joint '{model.joint(j).name or j}' has range [{lower:g}, {upper:g}]: lower above upper")
-        if int(model.jnt_type[j]) not in movable:
-            kind = mujoco.mjtJoint(int(model.jnt_type[j])).name.removeprefix("mjJNT_").lower()
-            raise SceneError(
-                f"joint '{model.joint(j).name or j}' is a {kind} joint; only hinge and slide joints are supported "
-                "(obstacles are geoms of the worldbody, not free bodies)"
-            )
 
 
 # The first 4 bytes of every file mj_saveModel writes (MuJoCo's ID_HEADER).
@@ -145,7 +102,8 @@ class Scene:
         resolve the robot (see :mod:`qp_redundancy.control.robot`).
 
         Args:
-            path: the model file.
+            path: the model file (relative to the working folder, or a shipped scene's name,
+                :func:`shipped_scene`).
             robot: what the configuration says of the robot (default: the model's own
                 declarations and the generic defaults).
             obstacles: obstacles by name: new shapes, existing geoms, or overrides.
@@ -159,7 +117,7 @@ class Scene:
         """
         if not isinstance(path, (str, Path)):
             raise ConfigError("<arguments>", "path", f"expected the path of a model file, got {path!r}")
-        path = Path(path)
+        path = shipped_scene(Path(path))
         robot, obstacles = _specs(robot, obstacles)
         if path.is_dir():
             raise SceneError(f"expected a model file, got a folder: {path}")
@@ -244,9 +202,22 @@ class Scene:
                     gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, obstacle.geom)
                     if gid < 0:
                         raise SceneError(f"obstacles.{name}.geom: the model has no geom '{obstacle.geom}'")
+                    if name in found and found[name][0] != gid:  # it would stop being an obstacle
+                        own = model.geom(found[name][0]).name
+                        raise SceneError(
+                            f"obstacles.{name}.geom: '{name}' is an obstacle of the model already (geom '{own}'); "
+                            "give this one another name"
+                        )
                     # The geom under its new name only, if the model declared it already.
                     found = {n: entry for n, entry in found.items() if entry[0] != gid}
                     found[name] = (gid, name)
+                else:  # new pos or radius of an obstacle of the model: nothing else is applied
+                    given = [key for key in ("half_height", "size", "axis") if getattr(obstacle, key) is not None]
+                    if given:
+                        raise SceneError(
+                            f"obstacles.{name}.{given[0]}: only pos and radius can be set on an obstacle of the "
+                            "model (a new obstacle needs a shape)"
+                        )
             for name, (gid, _) in found.items():
                 check_obstacle_geom(model, name, gid)
             arm = np.array([g for g in arm if g not in {gid for gid, _ in found.values()}], dtype=int)
@@ -342,9 +313,8 @@ class Scene:
                 raise ConfigError(
                     "<arguments>", f"obstacles.{name}.pos", f"expected 3 finite coordinates, got {given!r}"
                 )
-        if radius is not None and not (
-            isinstance(radius, (int, float, np.integer, np.floating)) and np.isfinite(radius) and radius > 0
-        ):
+        size = None if radius is None else plain_number(radius)
+        if radius is not None and not (size is not None and np.isfinite(size) and size > 0):
             raise ConfigError("<arguments>", f"obstacles.{name}.radius", f"expected a finite radius > 0, got {radius}")
         kind = int(self.model.geom_type[gid])
         resizable = {

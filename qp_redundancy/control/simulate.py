@@ -12,11 +12,12 @@ import numpy as np
 from ..errors import ConfigError
 from .controllers.base import Controller, check_joint_vector, check_period
 from .kinematics import arm_obstacle_distances
+from .model_file import mujoco_warnings
 from .motion import Motion
-from .params import float_array
+from .params import float_array, plain_number
 from .paths import Trajectory
 from .plant import PLANTS
-from .scene import Scene, mujoco_warnings
+from .scene import Scene
 from .state import Event, Reference, State
 
 # Distances are recorded in full up to this range (m); farther pairs are logged as it.
@@ -148,10 +149,12 @@ def simulate(
             "velocity_limit",
             f"expected one or {scene.nv} finite speeds > 0 (rad/s), got {velocity_limit!r}",
         )
-    if isinstance(progress_every, bool) or not isinstance(progress_every, int) or progress_every < 1:
+    every = plain_number(progress_every, integer=True)
+    if every is None or every < 1:
         raise ConfigError(
             "<arguments>", "progress_every", f"expected a whole number of ticks >= 1, got {progress_every!r}"
         )
+    progress_every = int(every)
     if not isinstance(motions, (dict, type(None))) or any(not isinstance(m, Motion) for m in (motions or {}).values()):
         raise ConfigError("<arguments>", "motions", "expected a mapping of obstacle names to motion laws (Motion)")
     if plant not in PLANTS:

@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import ConfigError
-from .params import float_array
+from .params import float_array, plain_number
 
 # Farthest a point of the line (or an obstacle) may be from the origin (m): beyond any arm's
 # reach, and far inside the range where differences of coordinates stay exact enough.
@@ -35,7 +35,8 @@ def point(name: str, value: ArrayLike) -> np.ndarray:
 
 def check_time(t: object) -> None:
     """Raise ConfigError unless ``t`` is a finite time (s): a path has no sample at NaN."""
-    if not (isinstance(t, (int, float, np.integer, np.floating)) and math.isfinite(t)):
+    number = plain_number(t)
+    if number is None or not math.isfinite(number):
         raise ConfigError("<arguments>", "t", f"expected a finite time (s), got {t!r}")
 
 
@@ -91,10 +92,13 @@ class LegProfile:
     blend_coefficients: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.leg_time, (int, float)) and math.isfinite(self.leg_time) and self.leg_time > 0):
+        leg_time, blend = plain_number(self.leg_time), plain_number(self.blend)
+        if not (leg_time is not None and math.isfinite(leg_time) and leg_time > 0):
             raise ConfigError("<arguments>", "leg_time", f"expected a finite time > 0 s, got {self.leg_time!r}")
-        if not (isinstance(self.blend, (int, float)) and 0 < self.blend <= 0.5):
+        if not (blend is not None and 0 < blend <= 0.5):
             raise ConfigError("<arguments>", "blend", f"expected a fraction in (0, 0.5], got {self.blend!r}")
+        object.__setattr__(self, "leg_time", float(leg_time))
+        object.__setattr__(self, "blend", float(blend))
         if self.blend * self.leg_time < MIN_BLEND_S:
             raise ConfigError(
                 "<arguments>",
@@ -155,8 +159,10 @@ class LineTrajectory:
         object.__setattr__(self, "pa", point("pa", self.pa))
         object.__setattr__(self, "pb", point("pb", self.pb))
         start = (self.pa + self.pb) / 2 if self.start is None else point("start", self.start)
-        if isinstance(self.legs, bool) or not isinstance(self.legs, (int, np.integer)) or self.legs < 1:
+        legs = plain_number(self.legs, integer=True)
+        if legs is None or legs < 1:
             raise ConfigError("<arguments>", "legs", f"expected a whole number of legs >= 1, got {self.legs!r}")
+        object.__setattr__(self, "legs", legs)
         object.__setattr__(self, "start", start)
         object.__setattr__(self, "profile", LegProfile(self.leg_time, self.blend))
 
@@ -175,11 +181,12 @@ class LineTrajectory:
         Raises:
             ConfigError: ``periods`` not a whole number >= 0, or a bad point, leg time or blend.
         """
-        if isinstance(periods, bool) or not isinstance(periods, (int, np.integer)) or periods < 0:
+        count = plain_number(periods, integer=True)
+        if count is None or count < 0:
             raise ConfigError("<arguments>", "periods", f"expected a whole number of periods >= 0, got {periods!r}")
         start_point = None if start is None else np.asarray(start, dtype=float)
         return cls(
-            np.asarray(pa, dtype=float), np.asarray(pb, dtype=float), leg_time, blend, 1 + 2 * periods, start_point
+            np.asarray(pa, dtype=float), np.asarray(pb, dtype=float), leg_time, blend, 1 + 2 * int(count), start_point
         )
 
     @property

@@ -33,7 +33,7 @@ from ..control.state import Reference, State
 from ..control.tasks import ObstacleDistanceSpec
 from ..errors import ConfigError
 from .config import Experiment, load_experiment
-from .config.experiment import ObstacleConfig
+from .config.obstacles import ObstacleConfig
 from .exactness import exactness
 from .runner import build_scene, build_trajectory, run_experiment
 from .tick_components import tick_components
@@ -312,6 +312,7 @@ def run_benchmark(
     wall = time.perf_counter() - start
 
     result: dict[str, Any] = {
+        "experiment": experiment.name,
         "ticks": ticks,
         "driver": driver,
         "controllers": {

@@ -17,8 +17,8 @@ def reference_note(failures: int | None) -> str:
 
 def format_benchmark(result: dict[str, Any]) -> str:
     lines = [
-        f"tick times over {result['ticks']} ticks of the comparison scenario, loop driven by "
-        f"{result['driver']}, every controller timed on the same ticks:",
+        f"tick times over {result['ticks']} ticks of experiment {result.get('experiment', 'compare')!r}, "
+        f"loop driven by {result['driver']}, every controller timed on the same ticks:",
         "",
         f"{'controller':<30} {'type':<16} {'solver':<11} {'median_us':>10} {'p99_us':>10} {'mean_us':>10}",
     ]

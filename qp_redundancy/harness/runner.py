@@ -23,7 +23,7 @@ from .config.trajectory import build_trajectory as trajectory_from_config
 from .metrics import compute_metrics
 from .progress import TICKS_PER_UPDATE, Progress
 from .results import write_folder, write_results
-from .results.folders import held_signals
+from .results.locks import held_signals
 from .results.run_folder import StagedRun
 
 log = logging.getLogger(__name__)

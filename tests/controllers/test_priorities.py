@@ -80,7 +80,11 @@ def test_inequality_slack_of_a_higher_level_is_never_relaxed(scene: Scene) -> No
     hierarchical.levels.insert(0, ([], [DemandJointOneStep()]))
     hierarchical.backends.insert(0, make_backend("osqp"))
     per_level = hierarchical.solve_levels(State(0, 0.0, q), reference)
-    assert len(per_level) == 3 and not hierarchical.events
+    # The relaxation is said, once per episode: the same demand on the next tick adds nothing.
+    assert len(per_level) == 3 and [e.kind for e in hierarchical.events] == ["constraint_relaxed"]
+    assert "level 1" in hierarchical.events[0].message
+    hierarchical.solve_levels(State(1, DT, q), reference)
+    assert len(hierarchical.events) == 1
     speed_bound = (np.pi - SOLVER_MARGIN_RAD_S) * DT
     top, final = per_level[0][0] * DT, per_level[-1][0] * DT
     assert top == pytest.approx(speed_bound, abs=SOLVER_TOLERANCE)  # slack 0.1 - bound > 0

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Generic, TypeVar
 import numpy as np
 
 from ...errors import ConfigError, InputError, one_line
-from ..params import float_array, join, parse_dataclass
+from ..params import float_array, join, parse_dataclass, plain_number
 from ..registry import Registry
 from ..state import Event
 
@@ -99,7 +99,12 @@ class Controller(abc.ABC, Generic[P]):
             def reset(self: Controller[Any], scene: Scene, q0: np.ndarray) -> None:
                 if not hasattr(scene, "nv") or not hasattr(scene, "model"):
                     raise InputError(f"scene: expected a Scene (Scene.load), got {one_line(scene, 80)}")
-                original_reset(self, scene, check_joint_vector(q0, scene.nv, "q0"))
+                q0 = check_joint_vector(q0, scene.nv, "q0")
+                # What a configuration file is checked for at load (a task's body that the
+                # scene lacks, a gain too high for dt), checked for a controller built in
+                # Python too: one line now, not a MuJoCo KeyError at the first tick.
+                type(self).check_scene(self.params, scene, self.dt, "<arguments>", "")
+                original_reset(self, scene, q0)
                 self.__dict__["_was_reset"] = True
                 self.__dict__["_ones"] = np.ones(scene.nv)
 
@@ -164,8 +169,8 @@ def check_period(dt: object) -> float:
     Raises:
         ConfigError: anything else (0 would divide every rate by zero; NaN, every command).
     """
-    number = isinstance(dt, (int, float, np.integer, np.floating)) and not isinstance(dt, bool)
-    value = float(dt) if number else math.nan  # type: ignore[arg-type]
+    number = plain_number(dt)
+    value = math.nan if number is None else float(number)
     if not (math.isfinite(value) and value > 0.0):
         raise ConfigError("<arguments>", "dt", f"expected a finite control period > 0 (s), got {one_line(dt, 80)}")
     return value

@@ -27,6 +27,9 @@ if TYPE_CHECKING:
     from ..scene import Scene
     from ..state import Reference, State
 
+# A level's own inequality rows violated by more than this (in their units per tick, m for a
+# distance) count as relaxed: reported once per episode, as an event.
+RELAXED_TOLERANCE = 1e-9
 # Directions along which the stacked (unit-row) task Jacobians above have a singular value
 # below this count as free: moving there changes a higher task by less than 1e-6 |dz|.
 NULL_SPACE_TOLERANCE = 1e-6
@@ -162,6 +165,7 @@ class HierarchicalQpController(QpController[HierarchicalQpParams]):
         self._eye = np.eye(scene.nv)
         self._arrays: dict[tuple[int, int, int], LevelArrays] = {}
         self._residuals = [ResidualRows(tasks, scene.nv) for tasks, _ in self.levels]
+        self._relaxed: dict[int, bool] = {}  # whether each level's rows were relaxed last tick
 
     def __call__(self, state: State, reference: Reference) -> np.ndarray:
         return self.solve_levels(state, reference)[-1]
@@ -243,8 +247,10 @@ class HierarchicalQpController(QpController[HierarchicalQpParams]):
             dq = np.clip(x[:nv] if first else dq + N @ x[:nv], lb, ub)
             results.append(dq / dt)
             if G_k is not None and h_k is not None:
+                slack = np.maximum(0.0, G_k @ dq - h_k)
+                self._note_relaxed(state, index, float(slack.max(initial=0.0)))
                 kept_G.append(G_k)
-                kept_h.append(h_k + np.maximum(0.0, G_k @ dq - h_k))
+                kept_h.append(h_k + slack)
             if tasks and index + 1 < len(self.levels):
                 above = np.vstack([above, unit_rows(W)])
                 basis = null_space(above)
@@ -254,6 +260,19 @@ class HierarchicalQpController(QpController[HierarchicalQpParams]):
                 N = np.zeros((nv, nv))
                 N[:, :free] = basis
         return results
+
+    def _note_relaxed(self, state: State, index: int, slack: float) -> None:
+        """Report the start of an episode in which level ``index`` could not meet its own
+        inequality rows (least squares at ``slack_cost``; the levels above are kept)."""
+        relaxed = slack > RELAXED_TOLERANCE
+        if relaxed and not self._relaxed.get(index, False):
+            self._report(
+                state,
+                "constraint_relaxed",
+                f"hierarchical QP level {index + 1}: its inequality rows relaxed by {slack:.3g} "
+                "(they cannot be met under the levels above and the hard limits)",
+            )
+        self._relaxed[index] = relaxed
 
 
 @dataclass

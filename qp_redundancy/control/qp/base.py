@@ -94,10 +94,16 @@ class QpBackend(abc.ABC):
         return self.solve_problem(QpProblem(P, q, G, h, A, b, lb, ub, B))
 
 
-def checked(x: np.ndarray | None, status: str, solved: bool) -> QpSolution:
-    """A solution is accepted only when the solver says solved and every entry is finite."""
+def checked(x: np.ndarray | None, status: str, solved: bool, owned: bool = False) -> QpSolution:
+    """A solution is accepted only when the solver says solved and every entry is finite.
+
+    ``owned``: x is a fresh float array nobody else writes to, kept as it is; otherwise a copy
+    is kept (a solver may reuse its output buffer on the next solve)."""
     if not solved or x is None:
         return QpSolution(None, False, status)
-    if not np.isfinite(x).all():
+    # A sum is finite only if every entry is (finite entries near 1e308 that overflow are
+    # refused too): one reduction instead of an elementwise test and its reduction.
+    x = x if owned else np.array(x, dtype=float)
+    if not math.isfinite(float(x.sum())):
         return QpSolution(None, False, f"{status} (non-finite solution)")
-    return QpSolution(np.array(x, dtype=float), True, status)
+    return QpSolution(x, True, status)

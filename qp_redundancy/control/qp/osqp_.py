@@ -217,7 +217,7 @@ class OsqpBackend(QpBackend):
         if status == _SOLVED:
             refined = self._refine(P, q, workspace.solution.y)
             if refined is not None:
-                return checked(refined, "solved", True)
+                return checked(refined, "solved", True, owned=True)
         # No exact answer from OSQP: the exact active-set backend decides this tick.
         self.fallbacks += 1
         if self._fallback is None:

@@ -8,11 +8,13 @@ from typing import TYPE_CHECKING, Annotated
 import mink
 import numpy as np
 
-from ..params import Ge, Gt, OneOf
-from .base import BuildContext, TaskSpec, register_task
+from ...errors import ConfigError
+from ..params import Ge, Gt, OneOf, join
+from .base import BuildContext, TaskSpec, check_gain, register_task
 
 if TYPE_CHECKING:
     from ..kinematics import Kinematics
+    from ..scene import Scene
     from ..state import Reference
 
 
@@ -104,3 +106,13 @@ class EePoseSpec(TaskSpec):
             self.orientation == "path",
             context.dt,
         )
+
+    def check(self, scene: Scene, dt: float, source: str, key: str) -> None:
+        # The errors left after a tick are (1 - gain dt) of the last ones: past 1 they overshoot.
+        check_gain(self.gain, dt, source, key)
+        if self.orientation_gain * dt > 1.0:
+            raise ConfigError(
+                source,
+                join(key, "orientation_gain"),
+                f"expected orientation_gain * dt <= 1 (dt = {dt}), got {self.orientation_gain}",
+            )

@@ -9,10 +9,11 @@ import mink
 import numpy as np
 
 from ..params import Ge, Gt
-from .base import BuildContext, TaskSpec, register_task
+from .base import BuildContext, TaskSpec, check_gain, register_task
 
 if TYPE_CHECKING:
     from ..kinematics import Kinematics
+    from ..scene import Scene
     from ..state import Reference
 
 
@@ -87,3 +88,7 @@ class EePositionSpec(TaskSpec):
 
     def build(self, context: BuildContext) -> EndEffectorPositionTask:
         return EndEffectorPositionTask(context.kinematics, self.cost, self.gain, context.dt)
+
+    def check(self, scene: Scene, dt: float, source: str, key: str) -> None:
+        # The error left after a tick is (1 - gain dt) of the last one: past 1 it overshoots.
+        check_gain(self.gain, dt, source, key)

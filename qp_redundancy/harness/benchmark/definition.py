@@ -19,6 +19,8 @@ from ..._version import __version__
 from ...errors import ConfigError
 from ..config import Experiment, apply_overrides, experiment_from_dict, set_all, set_path
 from ..config.batch import read_batch_file
+from ..config.experiment import EXPERIMENT_KEYS
+from ..config.overrides import check_base_overrides
 from ..results.folders import check_plain_name
 from ..runner import build_scene
 from ..sweep.definition import fixed_settings
@@ -71,6 +73,10 @@ class Suite:
     scenes: list[BenchmarkScene] = field(default_factory=list)
     rejected: int = 0
 
+    def input_files(self) -> list[str]:
+        """The files the suite reads: its own, its base and those of its scenes' runs."""
+        return [self.source, str(self.base_path), *(self.scenes[0].experiment.input_files() if self.scenes else [])]
+
     @property
     def sampled_keys(self) -> list[str]:
         return [d.key for d in self.distributions]
@@ -100,14 +106,16 @@ def scene_files_digest(path: Path) -> str:
 
 
 def scene_hash(experiment: Experiment, feasibility: FeasibilitySettings | None) -> str:
-    """Identity of a scene's job: resolved configuration, scene files' contents, ceiling
-    settings and this package's version."""
+    """Identity of a scene's job: resolved configuration, scene files' contents, the plugins'
+    source files, ceiling settings and this package's version."""
     document = {
         "config": experiment.resolved(),
         "scene_files": scene_files_digest(experiment.scene_path),
         "feasibility": None if feasibility is None else feasibility.__dict__,
         "version": __version__,
     }
+    if experiment.plugins_digest:  # without plugins, the identity (and the cache) of before
+        document["plugins"] = experiment.plugins_digest
     text = json.dumps(document, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -172,6 +180,7 @@ def load_suite(path: str | Path, overrides: list[str] | None = None) -> Suite:
     source = str(path)
     raw, base_path, base_raw = read_batch_file(path, SUITE_KEYS, "base, seed, scenes and sample")
     settings = fixed_settings(raw, source)
+    check_base_overrides(overrides or [], SUITE_KEYS, EXPERIMENT_KEYS, source, "suite")
     fixed = [set_string(str(k), v) for k, v in settings.items()] + list(overrides or [])
     apply_overrides(base_raw, fixed, source)
     reject = raw.get("reject") or []

@@ -15,6 +15,7 @@ from .. import runner
 from ..config import Experiment
 from ..engine import Job, JobOutcome, run_jobs
 from ..results.folders import open_results_folder
+from ..results.locks import writing_in
 from .definition import FeasibilitySettings, Suite
 from .feasibility import clearance_ceiling
 
@@ -115,18 +116,19 @@ def run_benchmark(
     (:func:`~qp_redundancy.harness.results.folders.open_results_folder`: the results of a
     run or a sweep there go to ``previous/``)."""
     open_results_folder(out_dir, "benchmark")
-    outcome = BenchmarkOutcome(suite, engine=engine)
+    with writing_in(out_dir):  # no other command swaps the folder away meanwhile
+        outcome = BenchmarkOutcome(suite, engine=engine)
 
-    def report(jobs: JobOutcome, total: int) -> None:
-        outcome.results, outcome.errors, outcome.cached = jobs.results, jobs.errors, jobs.cached
-        if progress:
-            progress(jobs.done, total, outcome)
+        def report(jobs: JobOutcome, total: int) -> None:
+            outcome.results, outcome.errors, outcome.cached = jobs.results, jobs.errors, jobs.cached
+            if progress:
+                progress(jobs.done, total, outcome)
 
-    jobs = [
-        Job(s.key, (s.experiment, suite.feasibility), {"index": s.index, "overrides": s.overrides})
-        for s in suite.scenes
-    ]
-    done = run_jobs(jobs, run_scene, out_dir / "scenes", engine, workers, address, force, report)
-    outcome.results, outcome.errors, outcome.cached = done.results, done.errors, done.cached
-    outcome.interrupted = done.interrupted
-    return outcome
+        jobs = [
+            Job(s.key, (s.experiment, suite.feasibility), {"index": s.index, "overrides": s.overrides})
+            for s in suite.scenes
+        ]
+        done = run_jobs(jobs, run_scene, out_dir / "scenes", engine, workers, address, force, report)
+        outcome.results, outcome.errors, outcome.cached = done.results, done.errors, done.cached
+        outcome.interrupted = done.interrupted
+        return outcome

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..results.files import json_text, write_atomic
+from ..results.locks import writing_in
 from ..results.plots import save_figure
 from ..results.report import write_report
 from ..sweep.output import rows_csv
@@ -223,20 +224,21 @@ def plot_benchmark(rows: list[dict[str, Any]], out_dir: Path) -> list[Path]:
 
 def write_benchmark_results(outcome: BenchmarkOutcome, out_dir: Path, wall_time_s: float) -> str:
     """benchmark.csv, summary.json, summary.md, benchmark.json, plots and report.md."""
-    rows = scene_rows(outcome)
-    summary = summarise(outcome, rows)
-    markdown = summary_markdown(outcome, rows, summary)
-    write_atomic(out_dir / "benchmark.csv", rows_csv(rows))
-    write_atomic(out_dir / "summary.json", json_text(summary))
-    write_atomic(out_dir / "summary.md", markdown)
-    document = {
-        "suite": outcome.suite.definition,
-        "base": outcome.suite.base_raw,
-        "engine": outcome.engine,
-        "wall_time_s": wall_time_s,
-        "partial": summary["partial"],
-    }
-    write_atomic(out_dir / "benchmark.json", json_text(document))
-    plot_benchmark(rows, out_dir)
-    write_report(out_dir)
-    return markdown
+    with writing_in(out_dir):
+        rows = scene_rows(outcome)
+        summary = summarise(outcome, rows)
+        markdown = summary_markdown(outcome, rows, summary)
+        write_atomic(out_dir / "benchmark.csv", rows_csv(rows))
+        write_atomic(out_dir / "summary.json", json_text(summary))
+        write_atomic(out_dir / "summary.md", markdown)
+        document = {
+            "suite": outcome.suite.definition,
+            "base": outcome.suite.base_raw,
+            "engine": outcome.engine,
+            "wall_time_s": wall_time_s,
+            "partial": summary["partial"],
+        }
+        write_atomic(out_dir / "benchmark.json", json_text(document))
+        plot_benchmark(rows, out_dir)
+        write_report(out_dir)
+        return markdown

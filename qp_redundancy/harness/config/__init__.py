@@ -5,8 +5,6 @@ from .experiment import (
     BUILTIN_EXPERIMENTS,
     ControllerConfig,
     Experiment,
-    MotionConfig,
-    ObstacleConfig,
     TrajectoryConfig,
     builtin_experiments,
     experiment_from_dict,
@@ -14,6 +12,7 @@ from .experiment import (
     load_experiment,
     params_from_kwargs,
 )
+from .obstacles import MotionConfig, ObstacleConfig
 from .overrides import apply_overrides, set_all, set_path
 from .yaml_io import parse_value, read_yaml, yaml_load
 

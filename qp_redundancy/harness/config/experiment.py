@@ -8,6 +8,8 @@ step).
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import importlib
 import importlib.util
 import math
@@ -17,10 +19,11 @@ from pathlib import Path
 from typing import Annotated, Any
 
 from ...control.controllers import Controller, parse_controller
+from ...control.model_file import SHIPPED_SCENES
 from ...control.motion import build_motion
-from ...control.params import Ge, Gt, Le, OneOf, parse_dataclass, plain
+from ...control.params import Ge, Gt, OneOf, parse_dataclass, plain
 from ...control.plant import substeps
-from ...control.robot import ObstacleSpec, RobotSpec
+from ...control.robot import RobotSpec
 from ...control.scene import Scene
 from ...control.trajectory import MAX_COORDINATE_M
 from ...errors import ConfigError, SceneError
@@ -35,60 +38,14 @@ from .checks import (
     keyed_scene_error,
     scene_digest,
 )
+from .obstacles import ObstacleConfig, check_motion
 from .overrides import apply_overrides
 from .trajectory import TrajectoryConfig, check_trajectory, first_point
 from .yaml_io import path_problem, read_yaml
 
 DATA = Path(__file__).resolve().parents[2] / "data"
 BUILTIN_EXPERIMENTS = DATA / "experiments"
-BUILTIN_SCENES = DATA / "scenes"
-
-
-@dataclass
-class MotionConfig:
-    """constant_velocity: p0 + velocity t; sinusoid: p0 + amplitude u sin(2 pi frequency t +
-    phase), u = axis / |axis|; waypoints: piecewise-linear through points at times."""
-
-    type: Annotated[str, OneOf("constant_velocity", "sinusoid", "waypoints")] = "constant_velocity"
-    velocity: list[float] | None = None
-    axis: list[float] | None = None
-    amplitude: Annotated[float, Ge(0.0)] = 0.0
-    frequency: Annotated[float, Ge(0.0), Le(1e3)] = 0.0
-    phase: float = 0.0
-    times: list[float] | None = None
-    points: list[list[float]] | None = None
-
-
-@dataclass
-class ObstacleConfig(ObstacleSpec):
-    """An obstacle (a new shape, a geom of the model, or new pos/radius for one the scene
-    declares; see ObstacleSpec) and its motion law."""
-
-    motion: MotionConfig | None = None
-
-
-def _check_motion(motion: MotionConfig, source: str, key: str) -> None:
-    def vector(name: str, value: Any) -> None:
-        if value is None or len(value) != 3:
-            raise ConfigError(
-                source, f"{key}.{name}", f"expected 3 components for a {motion.type} motion, got {value!r}"
-            )
-
-    if motion.type == "constant_velocity":
-        vector("velocity", motion.velocity)
-    elif motion.type == "sinusoid":
-        vector("axis", motion.axis)
-        if not any(motion.axis or []):
-            raise ConfigError(source, f"{key}.axis", "expected a non-zero axis")
-    else:
-        times, points = motion.times, motion.points
-        if not times or not points or len(times) != len(points):
-            raise ConfigError(source, f"{key}.points", "expected as many points as times (at least one)")
-        if any(b <= a for a, b in zip(times, times[1:])):
-            raise ConfigError(source, f"{key}.times", f"expected strictly increasing times, got {times}")
-        for i, point in enumerate(points):
-            if len(point) != 3:
-                raise ConfigError(source, f"{key}.points[{i}]", f"expected 3 coordinates, got {len(point)}")
+BUILTIN_SCENES = SHIPPED_SCENES
 
 
 @dataclass
@@ -127,7 +84,12 @@ class Experiment:
     source: str = field(default="<dict>", metadata={"internal": True})
     scene_path: Path = field(default=Path(), metadata={"internal": True})
     scene_digest: str = field(default="", metadata={"internal": True})  # of the compiled scene
+    plugins_digest: str = field(default="", metadata={"internal": True})  # of the plugins' source files
     duration_s: float = field(default=0.0, metadata={"internal": True})  # of the path, as run
+
+    def input_files(self) -> list[str]:
+        """The files a run of this experiment reads: its configuration, model and plugins."""
+        return [self.source, str(self.scene_path), *[p for p in self.plugins if p.endswith(".py")]]
 
     def resolved(self) -> dict[str, Any]:
         """The configuration as run, every default filled in, controllers with their type
@@ -140,6 +102,10 @@ class Experiment:
             out.pop("robot")
         out["controllers"] = {name: _resolved_controller(c) for name, c in self.controllers.items()}
         return out
+
+
+EXPERIMENT_KEYS = frozenset(f.name for f in dataclasses.fields(Experiment) if not f.metadata.get("internal"))
+"""The top-level keys an experiment file may hold."""
 
 
 def _resolved_controller(controller: ControllerConfig) -> dict[str, Any]:
@@ -164,19 +130,29 @@ def resolve_scene(scene: str, config_dir: Path) -> Path:
     return (Path.cwd() / path).resolve()
 
 
-def load_plugins(plugins: list[str], source: str, config_dir: Path) -> None:
+def load_plugins(plugins: list[str], source: str, config_dir: Path) -> tuple[list[str], str]:
     """Import the modules an experiment names under ``plugins`` (a ``.py`` file relative to
     the config's folder, or an importable module name), so that the task and controller types
     they register are available to its controllers.
 
+    Returns:
+        The plugins as found (a ``.py`` file as its absolute path, so that a results folder's
+        recorded configuration loads from anywhere) and a hash of their source files (a
+        cached point or scene is of the plugins' code as it was).
+
     Raises:
         ConfigError: a plugin that cannot be found or fails to import.
     """
+    found: list[str] = []
+    digest = hashlib.sha256()
     for i, plugin in enumerate(plugins):
         key = f"plugins[{i}]"
         try:
             if plugin.endswith(".py"):
                 path = (config_dir / plugin).resolve()
+                found.append(str(path))
+                if path.is_file():
+                    digest.update(path.read_bytes())
                 name = f"qp_redundancy_plugin_{path.stem}_{abs(hash(str(path)))}"
                 if name in sys.modules:
                     continue
@@ -191,14 +167,20 @@ def load_plugins(plugins: list[str], source: str, config_dir: Path) -> None:
                     del sys.modules[name]
                     raise
             # A folder (without __init__.py it imports as an empty namespace) registers nothing.
-            elif (config_dir / plugin).is_dir() or getattr(importlib.import_module(plugin), "__file__", None) is None:
-                raise ConfigError(source, key, f"expected a .py file or a module, got the folder {plugin!r}")
+            else:
+                found.append(plugin)
+                if (config_dir / plugin).is_dir() or (
+                    module_file := getattr(importlib.import_module(plugin), "__file__", None)
+                ) is None:
+                    raise ConfigError(source, key, f"expected a .py file or a module, got the folder {plugin!r}")
+                digest.update(Path(module_file).read_bytes())
         except ConfigError:
             raise
         except Exception as exc:  # the plugin's own failure, reported as bad input
             raise ConfigError(source, key, f"cannot import plugin {plugin!r}: {type(exc).__name__}: {exc}") from None
         except SystemExit as exc:  # a plugin that exits on import would end the command silently
             raise ConfigError(source, key, f"plugin {plugin!r} called sys.exit({exc.code!r}) on import") from None
+    return found, digest.hexdigest()[:16] if plugins else ""
 
 
 def _check_dynamic(experiment: Experiment, scene: Scene, source: str) -> None:
@@ -271,7 +253,7 @@ def experiment_from_dict(
         if obstacle.shape is not None and obstacle.geom is not None:
             raise ConfigError(source, where, "expected either shape (a new obstacle) or geom (one of the model's)")
         if obstacle.motion is not None:
-            _check_motion(obstacle.motion, source, f"{where}.motion")
+            check_motion(obstacle.motion, source, f"{where}.motion")
     try:
         scene = load_scene(experiment)
     except SceneError as exc:
@@ -292,7 +274,7 @@ def experiment_from_dict(
         raise keyed_scene_error(exc, source, "robot.start" if experiment.robot is not None else model_key) from None
     if experiment.simulation == "dynamic":
         _check_dynamic(experiment, scene, source)
-    load_plugins(experiment.plugins, source, config_dir or Path.cwd())
+    experiment.plugins, experiment.plugins_digest = load_plugins(experiment.plugins, source, config_dir or Path.cwd())
     for name, body_ in controllers_raw.items():
         key = f"controllers.{name}"
         check_plain_name(name, source, key)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import fnmatch
 import re
+from collections.abc import Set as AbstractSet
 from typing import Any
 
 import yaml
@@ -81,6 +82,21 @@ def set_all(raw: dict[str, Any], values: dict[str, Any], source: str, where: str
                 both = f"both set {key}" if clash == key else f"set {clash} and {key}, one inside the other"
                 raise ConfigError(source, where, f"{seen[clash]!r} and {path!r} {both}; give one of them")
             seen[key] = path
+
+
+def check_base_overrides(
+    overrides: list[str], batch_keys: AbstractSet[str], base_keys: AbstractSet[str], source: str, what: str
+) -> None:
+    """Refuse a ``--set`` of a sweep's or suite's own key (``scenes=2``): --set sets the base
+    experiment's keys, which would name it an unknown experiment key."""
+    for item in overrides:
+        head = item.split("=", 1)[0].split(".", 1)[0].strip()
+        if head in batch_keys and head not in base_keys:
+            raise ConfigError(
+                source,
+                head,
+                f"--set sets keys of the base experiment; {head!r} is the {what}'s own: set it in the file",
+            )
 
 
 def apply_overrides(raw: dict[str, Any], overrides: list[str], source: str) -> dict[str, Any]:

@@ -10,6 +10,7 @@ what finished, marked ``interrupted``.
 from __future__ import annotations
 
 import functools
+import hashlib
 import json
 import logging
 import os
@@ -60,18 +61,32 @@ def cache_path(cache_dir: Path, key: str) -> Path:
     return Path(cache_dir) / f"{key}.json"
 
 
+def result_digest(result: Any) -> str:
+    """The hash a cache file keeps of its result: an edited or truncated result is no result."""
+    return hashlib.sha256(json_text(result, indent=None).encode()).hexdigest()[:16]
+
+
+def cache_text(job: Job, result: Any) -> str:
+    """What the cache file of ``job`` holds: its configuration, its result and the result's hash."""
+    return json_text({"config": job.config, "result": result, "digest": result_digest(result)}, indent=None)
+
+
 def read_cached(path: Path, job: Job) -> tuple[Any] | None:
     """(result,) cached at ``path`` for ``job``, or None when there is none or it cannot be
-    trusted: a file that is not JSON or lacks its parts, or whose stored configuration is
-    not the job's (metrics of another point under this name), is named in a warning and
-    recomputed."""
+    trusted: a file that is not JSON or lacks its parts, whose result does not match the hash
+    written with it (edited by hand, or by a version that wrote none), or whose stored
+    configuration is not the job's (metrics of another point under this name), is named in a
+    warning and recomputed."""
     if not path.is_file():
         return None
     try:
         document = json.loads(path.read_text())
-        stored, result = document["config"], document["result"]
-    except (ValueError, KeyError, TypeError, UnicodeDecodeError):
+        stored, result, digest = document["config"], document["result"], document.get("digest")
+    except (ValueError, KeyError, TypeError, AttributeError, UnicodeDecodeError, RecursionError):
         log.warning("%s: damaged cache file; recomputing it", path)
+        return None
+    if digest != result_digest(result):
+        log.warning("%s: damaged cache file (its result does not match its hash); recomputing it", path)
         return None
     if stored != json.loads(json_text(job.config)):
         log.warning("%s: cached for another configuration; recomputing it", path)
@@ -158,8 +173,7 @@ def run_jobs(
                 outcome.errors[key] = f"{type(error).__name__}: {error}"
             else:
                 outcome.results[key] = result
-                text = json_text({"config": pending[key].config, "result": result}, indent=None)
-                write_atomic(cache_path(cache_dir, key), text)
+                write_atomic(cache_path(cache_dir, key), cache_text(pending[key], result))
             if progress:
                 progress(outcome, len(unique))
     except KeyboardInterrupt:

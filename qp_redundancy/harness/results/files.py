@@ -21,6 +21,14 @@ from ...errors import ResultsError
 from .folders import commit_folder, keep_mode
 
 
+def _named(exc: OSError, path: Path, temporary: Path) -> OSError:
+    """``exc`` naming ``path``, the file the user asked for, where it names no file (a disk
+    that fills inside a library's write) or the temporary one beside it."""
+    if exc.filename is None or Path(exc.filename) == temporary:
+        return OSError(exc.errno, exc.strerror or str(exc), str(path))
+    return exc
+
+
 def write_atomic(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file in the same folder and a rename;
     the file keeps the mode it had (a new one gets the umask's)."""
@@ -34,6 +42,9 @@ def write_atomic(path: Path, text: str) -> None:
             stream.write(text)
         keep_mode(Path(temporary), path)
         os.replace(temporary, path)
+    except OSError as exc:
+        Path(temporary).unlink(missing_ok=True)
+        raise _named(exc, path, Path(temporary)) from None
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
@@ -68,6 +79,9 @@ def atomic_path(path: Path) -> Iterator[Path]:
         yield temporary
         keep_mode(temporary, path)
         os.replace(temporary, path)
+    except OSError as exc:
+        temporary.unlink(missing_ok=True)
+        raise _named(exc, path, temporary) from None
     except BaseException:
         temporary.unlink(missing_ok=True)
         raise

@@ -14,24 +14,19 @@ never loses the last results and two runs committing to one folder never lose ei
 
 from __future__ import annotations
 
-import contextlib
 import ctypes
-import fcntl
 import fnmatch
+import json
 import os
 import shutil
-import signal
 import stat
 import tempfile
-import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from types import FrameType
-from typing import Any
 
 from ...errors import ConfigError, ResultsError, one_line
+from .locks import MARKER, held_signals, locked, written_elsewhere
 
-MARKER = ".qp-redundancy-results"
 PREVIOUS = "previous"
 NAME_MAX_CHARS = 100
 _NAME_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-.+=")
@@ -75,13 +70,35 @@ _RESULT_FILES = (
 )
 
 
+# A record larger than this is not read to tell whether the tool wrote it (the tool's are kB).
+_RECORD_MAX_BYTES = 64 << 20
+
+
+def _written_by_the_tool(record: Path) -> bool:
+    """Whether ``record`` (a metrics.json or sweep.json) is one the tool wrote: a JSON object
+    with the tool's provenance block (its version among it)."""
+    try:
+        if record.stat().st_size > _RECORD_MAX_BYTES:
+            return False
+        document = json.loads(record.read_text())
+    except (OSError, ValueError, RecursionError):
+        return False
+    provenance = document.get("provenance") if isinstance(document, dict) else None
+    return isinstance(provenance, dict) and "version" in provenance
+
+
 def is_results_folder(path: Path) -> bool:
     """True if ``path`` is a folder this tool created: it holds :data:`MARKER`, or (written by
-    an older version) a metrics.json or sweep.json and only files the tool writes."""
+    an older version) a metrics.json or sweep.json with the tool's provenance and only files
+    the tool writes. A folder of the user's that merely holds such names is not one: it would
+    be replaced, its files moved to ``previous/`` and dropped at the next run."""
     path = Path(path)
     if (path / MARKER).is_file():
         return True
-    if not path.is_dir() or not ((path / "metrics.json").is_file() or (path / "sweep.json").is_file()):
+    if not path.is_dir():
+        return False
+    records = [path / name for name in ("metrics.json", "sweep.json") if (path / name).is_file()]
+    if not records or not all(_written_by_the_tool(record) for record in records):
         return False
     return all(any(fnmatch.fnmatchcase(entry.name, pattern) for pattern in _RESULT_FILES) for entry in path.iterdir())
 
@@ -112,12 +129,14 @@ def check_new_names(path: Path, what: str) -> None:
             continue
 
 
-def check_output_folder(path: Path) -> Path:
+def check_output_folder(path: Path, inputs: Iterable[str | Path] = ()) -> Path:
     """Check, before any work, that results may be written to ``path``; returns it.
 
     Allowed: a path that does not exist (its parent is created), an empty folder, or a
     results folder (replaced whole, the old one kept in ``previous/``). Refused: a file, a
-    folder holding anything else, and the working folder or one of its parents.
+    folder holding anything else, the working folder or one of its parents, and a folder
+    holding one of the files the command reads, ``inputs`` (the configuration, the model,
+    a plugin): replacing the folder would move it to ``previous/`` and the next run drop it.
 
     Raises:
         ResultsError: one line naming the folder and why.
@@ -132,6 +151,19 @@ def check_output_folder(path: Path) -> Path:
         raise ResultsError(f"{path}: is a symbolic link; give --out a new or empty folder, not a link")
     if path.exists() and not path.is_dir():
         raise ResultsError(f"{path}: exists and is not a folder; give --out a new or empty folder")
+    if path.is_dir():
+        real = Path(os.path.realpath(path))
+        for given in inputs:
+            item = Path(os.path.realpath(given))
+            if item.is_file() and real in item.parents:
+                raise ResultsError(
+                    f"{path}: holds {item.relative_to(real)}, which this command reads (a re-run would move it to "
+                    "previous/, the next one drop it); give --out another folder"
+                )
+    if path.is_dir() and written_elsewhere(path):
+        raise ResultsError(
+            f"{path}: in use: another command (a sweep or benchmark) is writing there now; nothing was written"
+        )
     if path.is_dir() and not is_results_folder(path) and any(path.iterdir()):
         raise ResultsError(
             f"{path}: not empty and not a results folder ({_describe(path)}); nothing was written; "
@@ -213,45 +245,6 @@ def open_results_folder(path: Path, kind: str | None = None) -> Path:
     return path
 
 
-class _HeldSignals:
-    """SIGINT and SIGTERM recorded instead of acted on; re-delivered on exit."""
-
-    def __init__(self) -> None:
-        self.received: list[int] = []
-        self.previous: dict[int, Any] = {}
-
-    def _hold(self, signum: int, frame: FrameType | None) -> None:
-        self.received.append(signum)
-
-    def __enter__(self) -> _HeldSignals:
-        if threading.current_thread() is threading.main_thread():
-            for signum in (signal.SIGINT, signal.SIGTERM):
-                self.previous[signum] = signal.signal(signum, self._hold)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for signum, handler in self.previous.items():
-            signal.signal(signum, handler)
-        for signum in dict.fromkeys(self.received):
-            signal.raise_signal(signum)
-
-
-def held_signals() -> contextlib.AbstractContextManager[_HeldSignals]:
-    """A block during which Ctrl-C and SIGTERM wait (main thread only)."""
-    return _HeldSignals()
-
-
-@contextlib.contextmanager
-def _locked(folder: Path) -> Iterator[None]:
-    """An exclusive lock on ``folder`` itself (no lock file is left behind)."""
-    handle = os.open(folder, os.O_RDONLY)
-    try:
-        fcntl.flock(handle, fcntl.LOCK_EX)
-        yield
-    finally:
-        os.close(handle)
-
-
 _AT_FDCWD = -100
 _RENAME_EXCHANGE = 2
 
@@ -297,7 +290,7 @@ def commit_folder(out_dir: Path, fill: Callable[[Path], None]) -> Path:
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
-    with held_signals(), _locked(out_dir.parent):
+    with held_signals(), locked(out_dir.parent):
         replaced = out_dir.is_dir() and not out_dir.is_symlink()
         if replaced and not is_results_folder(out_dir) and any(out_dir.iterdir()):
             kept = _unsaved_name(out_dir)
@@ -350,4 +343,15 @@ def check_render_out(out: Path | None, results: Path, kind: str) -> Path:
         raise ResultsError(
             f"{out}: --out must end in {suffix} for a {kind.upper()}, got {out.suffix or 'no extension'!r}"
         )
+    # The file's folder (created if missing) must be one the file can be written in, tried
+    # now: after the rendering, a read-only mount or a file in the way would cost the frames.
+    parent = Path(os.path.abspath(out)).parent
+    for ancestor in (parent, *parent.parents):
+        if ancestor.exists():
+            if not ancestor.is_dir():
+                raise ResultsError(f"{out}: {ancestor} is a file, not a folder")
+            problem = write_problem(ancestor)
+            if problem is not None:
+                raise ResultsError(f"{out}: cannot write in {ancestor} ({problem})")
+            break
     return out

@@ -22,7 +22,7 @@ import numpy as np
 from ..metrics import ERROR_THRESHOLD_M
 from .curves import Curve, RunCurves
 from .files import atomic_path
-from .folders import held_signals
+from .locks import held_signals
 
 MIN_FRACTION_SPAN = 0.02  # joints.png: the smallest y-span, as a fraction of a joint's range
 # Widths decrease and every curve after the first has gaps: a later curve lies thinner, and

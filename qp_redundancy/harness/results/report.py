@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import os
 import platform
 import sys
@@ -48,6 +49,19 @@ def _strict(constant: str) -> float:
     raise ValueError(f"{constant} is not JSON (the file is written with null for it)")
 
 
+def _finite(text: str) -> float:
+    # json reads 1e999 as inf without asking parse_constant: the tool never writes one.
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"{text} is not a finite number (the file is written with null for it)")
+    return value
+
+
+def load_json(path: Path) -> Any:
+    """A results file's JSON, strictly: NaN, Infinity and numbers beyond a float refused."""
+    return json.loads(path.read_text(), parse_constant=_strict, parse_float=_finite)
+
+
 def _check_timeseries(folder: Path, results: dict[str, Any]) -> None:
     """Raise ResultsError unless every controller's time series is there whole: a header
     line and one line per tick the metrics count, the last one ended."""
@@ -68,7 +82,10 @@ def _check_timeseries(folder: Path, results: dict[str, Any]) -> None:
             raise ResultsError(f"{path}: empty; report not written")
         if head != b"t,":
             raise ResultsError(f"{path}: not a time series (its header does not start with t,); report not written")
-        if lines != int(metrics["ticks"]) + 1 or last != b"\n":
+        ticks = metrics.get("ticks") if isinstance(metrics, dict) else None
+        if not isinstance(ticks, int) or isinstance(ticks, bool) or ticks < 0:
+            raise ResultsError(f"{folder / 'metrics.json'}: {name}: no tick count; report not written")
+        if lines != ticks + 1 or last != b"\n":
             raise ResultsError(
                 f"{path}: {lines} lines where the metrics count {metrics['ticks']} ticks and a header "
                 "(truncated, or from another run); report not written"
@@ -76,7 +93,7 @@ def _check_timeseries(folder: Path, results: dict[str, Any]) -> None:
 
 
 def _run_sections(folder: Path, check_series: bool = True) -> list[str]:
-    document = json.loads((folder / "metrics.json").read_text(), parse_constant=_strict)
+    document = load_json(folder / "metrics.json")
     results = document["controllers"]
     if check_series:
         _check_timeseries(folder, results)
@@ -113,7 +130,7 @@ def _run_sections(folder: Path, check_series: bool = True) -> list[str]:
 
 
 def _sweep_sections(folder: Path) -> list[str]:
-    document = json.loads((folder / "sweep.json").read_text())
+    document = load_json(folder / "sweep.json")
     markdown = (folder / "sweep.md").read_text().strip().split("\n", 1)
     parts = [markdown[0], "", *provenance_lines(document.get("provenance")), "", *markdown[1:], ""]
     plots = sorted(p.name for p in folder.glob("sweep_*.png"))
@@ -126,7 +143,7 @@ def _sweep_sections(folder: Path) -> list[str]:
 
 
 def _benchmark_sections(folder: Path) -> list[str]:
-    document = json.loads((folder / "benchmark.json").read_text())
+    document = load_json(folder / "benchmark.json")
     parts = [(folder / "summary.md").read_text().strip(), ""]
     parts += [f"Engine `{document['engine']}`, wall time {document['wall_time_s']:.0f} s (this invocation).", ""]
     plots = [p for p in ("success_vs_ceiling.png", "clearance.png") if (folder / p).exists()]
@@ -157,7 +174,16 @@ def render_report(folder: Path, check_series: bool = True) -> str:
         parts = read(folder)
     except ResultsError:
         raise
-    except (OSError, ValueError, KeyError, TypeError, AttributeError, IndexError, RecursionError) as exc:
+    except (
+        OSError,
+        ValueError,
+        ArithmeticError,
+        KeyError,
+        TypeError,
+        AttributeError,
+        IndexError,
+        RecursionError,
+    ) as exc:
         # Truncated, empty ({}), or written by a version with other fields.
         raise ResultsError(
             f"{document}: damaged or written by another version ({type(exc).__name__}: {exc}); report not written"

@@ -17,6 +17,8 @@ from ..._version import __version__
 from ...errors import ConfigError
 from ..config import Experiment, apply_overrides, experiment_from_dict, set_all, set_path
 from ..config.batch import read_batch_file
+from ..config.experiment import EXPERIMENT_KEYS
+from ..config.overrides import check_base_overrides
 from ..results.folders import check_plain_name
 
 SWEEP_KEYS = {"name", "base", "set", "studies", "grid", "zip", "points"}
@@ -55,6 +57,10 @@ class Sweep:
     studies: list[Study]
     points: list[Point] = field(default_factory=list)
 
+    def input_files(self) -> list[str]:
+        """The files the sweep reads: its own and those of its points' runs."""
+        return [self.source, *(self.points[0].experiment.input_files() if self.points else [])]
+
     @property
     def swept_keys(self) -> list[str]:
         keys: list[str] = []
@@ -78,13 +84,15 @@ def code_digest() -> str:
 def config_hash(experiment: Experiment) -> str:
     """Identity of a point: every input that can change one of its numbers, i.e. the
     resolved configuration, the compiled scene (the MJCF, what it includes, its meshes) and
-    the code (version and source files)."""
+    the code (version and source files, the plugins' too)."""
     identity = {
         "config": experiment.resolved(),
         "scene": experiment.scene_digest,
         "version": __version__,
         "code": code_digest(),
     }
+    if experiment.plugins_digest:  # without plugins, the identity (and the cache) of before
+        identity["plugins"] = experiment.plugins_digest
     text = json.dumps(identity, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -105,10 +113,12 @@ def fixed_settings(raw: dict[str, Any], source: str) -> dict[str, Any]:
 
 
 MAX_SWEEP_POINTS = 100_000
-"""The most points a study's grid may hold: far beyond any sweep the cost budget lets run."""
+"""The most points a sweep's grids may hold, all studies together: far beyond any sweep the
+cost budget lets run."""
 
 
-def _expand_study(name: str, body: Any, source: str) -> Study:
+def _expand_study(name: str, body: Any, source: str, counted: int = 0) -> Study:
+    """A study's points; ``counted``: the grid points of the studies before it."""
     where = f"studies.{name}" if name else ""
     if not isinstance(body, dict) or not body:
         raise ConfigError(source, where or "grid", "expected a mapping with grid, zip or points")
@@ -143,8 +153,13 @@ def _expand_study(name: str, body: Any, source: str) -> Study:
         count = next(iter(lengths.values()))
         factors.append([{key: zipped[key][i] for key in zipped} for i in range(count)])
     size = math.prod(len(factor) for factor in factors)
-    if size > MAX_SWEEP_POINTS:  # counted before a single point is built
-        raise ConfigError(source, where or "grid", f"expected a grid of at most {MAX_SWEEP_POINTS} points, got {size}")
+    if counted + size > MAX_SWEEP_POINTS:  # counted before a single point is built
+        before = f" (and {counted} in the studies before it)" if counted else ""
+        raise ConfigError(
+            source,
+            where or "grid",
+            f"expected at most {MAX_SWEEP_POINTS} points in the whole sweep, got {size}{before}",
+        )
     points = (
         [dict(itertools.chain.from_iterable(d.items() for d in combo)) for combo in itertools.product(*factors)]
         if factors
@@ -169,6 +184,7 @@ def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
     raw, base_path, base_raw = read_batch_file(path, SWEEP_KEYS, "base and studies (or grid / zip / points)")
     for key, value in fixed_settings(raw, source).items():
         set_path(base_raw, str(key), value, source)
+    check_base_overrides(overrides or [], SWEEP_KEYS, EXPERIMENT_KEYS, source, "sweep")
     apply_overrides(base_raw, overrides or [], source)
     if "studies" in raw:
         extra = [key for key in sorted(STUDY_KEYS) if key in raw]
@@ -179,9 +195,10 @@ def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
         if not isinstance(raw["studies"], dict) or not raw["studies"]:
             raise ConfigError(source, "studies", "expected a non-empty mapping of study names to grid / zip / points")
         # A study's name names its plot file (sweep_<name>.png): a plain name, never a path.
-        studies = [
-            _expand_study(check_plain_name(n, source, "studies"), body, source) for n, body in raw["studies"].items()
-        ]
+        studies: list[Study] = []
+        for n, body in raw["studies"].items():
+            counted = sum(len(study.points) for study in studies)
+            studies.append(_expand_study(check_plain_name(n, source, "studies"), body, source, counted))
     elif not any(key in raw for key in STUDY_KEYS):
         raise ConfigError(source, "studies", "expected studies (names to grid / zip / points), or grid / zip / points")
     else:

@@ -12,6 +12,7 @@ from .. import runner
 from ..config import Experiment
 from ..engine import Job, JobOutcome, run_jobs
 from ..results.folders import open_results_folder
+from ..results.locks import writing_in
 from .definition import Sweep
 
 
@@ -50,15 +51,16 @@ def run_sweep(
     results folder first (:func:`~qp_redundancy.harness.results.folders.open_results_folder`:
     the results of a run or a benchmark there go to ``previous/``)."""
     open_results_folder(out_dir, "sweep")
-    outcome = SweepOutcome(sweep)
+    with writing_in(out_dir):  # no other command swaps the folder away meanwhile
+        outcome = SweepOutcome(sweep)
 
-    def report(jobs: JobOutcome, total: int) -> None:
-        outcome.metrics, outcome.errors, outcome.cached = jobs.results, jobs.errors, jobs.cached
-        if progress:
-            progress(jobs.done, total, outcome)
+        def report(jobs: JobOutcome, total: int) -> None:
+            outcome.metrics, outcome.errors, outcome.cached = jobs.results, jobs.errors, jobs.cached
+            if progress:
+                progress(jobs.done, total, outcome)
 
-    jobs = [Job(p.key, p.experiment, p.experiment.resolved()) for p in sweep.points]
-    done = run_jobs(jobs, _run_point, out_dir / "points", engine, workers, address, force, report)
-    outcome.metrics, outcome.errors, outcome.cached = done.results, done.errors, done.cached
-    outcome.interrupted = done.interrupted
-    return outcome
+        jobs = [Job(p.key, p.experiment, p.experiment.resolved()) for p in sweep.points]
+        done = run_jobs(jobs, _run_point, out_dir / "points", engine, workers, address, force, report)
+        outcome.metrics, outcome.errors, outcome.cached = done.results, done.errors, done.cached
+        outcome.interrupted = done.interrupted
+        return outcome

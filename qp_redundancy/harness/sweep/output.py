@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ..results.files import json_text, write_atomic
+from ..results.locks import writing_in
 from ..results.provenance import provenance
 from ..results.report import write_report
 from .execute import SweepOutcome
@@ -104,18 +105,19 @@ def rows_markdown(outcome: SweepOutcome, rows: list[dict[str, Any]]) -> str:
 def write_sweep_results(outcome: SweepOutcome, out_dir: Path, command: list[str] | None = None) -> str:
     """sweep.csv, sweep.md, sweep.json, plots and report.md (each file written atomically);
     ``command`` is the command line recorded in sweep.json (default: this process's)."""
-    rows = sweep_rows(outcome)
-    markdown = rows_markdown(outcome, rows)
-    write_atomic(out_dir / "sweep.csv", rows_csv(rows))
-    write_atomic(out_dir / "sweep.md", markdown)
-    document = {
-        "sweep": outcome.sweep.definition,
-        "base": outcome.sweep.base_raw,
-        "partial": outcome.interrupted,
-        "rows": rows,
-        "provenance": provenance(command),
-    }
-    write_atomic(out_dir / "sweep.json", json_text(document))
-    plot_studies(outcome, rows, out_dir)
-    write_report(out_dir)
-    return markdown
+    with writing_in(out_dir):
+        rows = sweep_rows(outcome)
+        markdown = rows_markdown(outcome, rows)
+        write_atomic(out_dir / "sweep.csv", rows_csv(rows))
+        write_atomic(out_dir / "sweep.md", markdown)
+        document = {
+            "sweep": outcome.sweep.definition,
+            "base": outcome.sweep.base_raw,
+            "partial": outcome.interrupted,
+            "rows": rows,
+            "provenance": provenance(command),
+        }
+        write_atomic(out_dir / "sweep.json", json_text(document))
+        plot_studies(outcome, rows, out_dir)
+        write_report(out_dir)
+        return markdown
