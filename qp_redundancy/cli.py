@@ -235,27 +235,21 @@ def _sweep(args: argparse.Namespace) -> int:
     from .harness.budget import check_budget
     from .harness.progress import JobProgress, Progress
     from .harness.results import describe_results
-    from .harness.results.folders import check_output_folder, results_kind
+    from .harness.results.folders import check_output_folder, results_kind, writing_in
     from .harness.sweep import load_sweep, run_sweep, write_sweep_results
 
     check_batch_options(args)
     sweep = load_sweep(find_config(args.config), args.overrides)
-    out_dir = check_output_folder(args.out or Path("results") / sweep.name, sweep.input_files())
+    out_dir = check_output_folder(args.out or Path("results") / sweep.name, sweep.input_files(), "sweep")
     for point in sweep.points:
         check_budget(point.experiment, args.max_ticks, args.max_memory_gb)
     replaced = describe_results(out_dir)  # a sweep's cached points are reused and its tables rewritten
     moved = results_kind(out_dir) not in (None, "sweep")  # another command's results go to previous/
     check_engine(args.engine, args.address)
-    outcome = run_sweep(
-        sweep,
-        out_dir,
-        args.workers,
-        args.force,
-        JobProgress(Progress(), sweep.name, "point"),
-        args.engine,
-        args.address,
-    )
-    markdown = write_sweep_results(outcome, out_dir, ["qp-redundancy", *args.argv])
+    with writing_in(out_dir, "sweep"):  # one hold over the points and the tables
+        progress = JobProgress(Progress(), sweep.name, "point")
+        outcome = run_sweep(sweep, out_dir, args.workers, args.force, progress, args.engine, args.address)
+        markdown = write_sweep_results(outcome, out_dir, ["qp-redundancy", *args.argv])
     print(markdown)
     tables = f", replacing the tables and plots of the {replaced}" if replaced else ""
     if replaced and moved:
@@ -278,27 +272,21 @@ def _benchmark(args: argparse.Namespace) -> int:
     from .harness.budget import check_budget
     from .harness.progress import JobProgress, Progress
     from .harness.results import describe_results
-    from .harness.results.folders import check_output_folder, results_kind
+    from .harness.results.folders import check_output_folder, results_kind, writing_in
 
     check_batch_options(args)
     started = time.perf_counter()
     suite = load_suite(find_config(args.config), args.overrides)
-    out_dir = check_output_folder(args.out or Path("results") / suite.name, suite.input_files())
+    out_dir = check_output_folder(args.out or Path("results") / suite.name, suite.input_files(), "benchmark")
     for scene in suite.scenes:  # each scene is one run of every controller, in one worker
         check_budget(scene.experiment, args.max_ticks, args.max_memory_gb)
     check_engine(args.engine, args.address)
     kept = describe_results(out_dir) if results_kind(out_dir) not in (None, "benchmark") else None
-    outcome = run_benchmark(
-        suite,
-        out_dir,
-        args.engine,
-        args.workers,
-        args.address,
-        args.force,
-        JobProgress(Progress(), suite.name, "scene"),
-    )
-    wall_time_s = time.perf_counter() - started
-    markdown = write_benchmark_results(outcome, out_dir, wall_time_s)
+    with writing_in(out_dir, "benchmark"):  # one hold over the scenes and the tables
+        progress = JobProgress(Progress(), suite.name, "scene")
+        outcome = run_benchmark(suite, out_dir, args.engine, args.workers, args.address, args.force, progress)
+        wall_time_s = time.perf_counter() - started
+        markdown = write_benchmark_results(outcome, out_dir, wall_time_s)
     print(markdown)
     moved = f"; the {kept} is kept in {out_dir}/previous/" if kept else ""
     print(f"results written to {out_dir}/ (wall time {wall_time_s:.0f} s){moved}", file=sys.stderr)

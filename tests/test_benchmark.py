@@ -122,8 +122,8 @@ def test_rows_are_cached_resumed_and_forced(tmp_path) -> None:
     caches[0].unlink()  # as if stopped before this scene finished
     resumed = run_benchmark(suite, out, workers=2)
     assert resumed.cached == 1 and without_timing(resumed.results) == without_timing(first.results)
-    cached_key = json.loads(caches[1].read_text())["config"]
-    assert cached_key["index"] in {s.index for s in suite.scenes}
+    cached_label = json.loads(caches[1].read_text())["label"]
+    assert cached_label["index"] in {s.index for s in suite.scenes}
     document = json.loads(caches[1].read_text())
     document["result"] = "oops"  # edited by hand, its configuration still the scene's
     caches[1].write_text(json.dumps(document))

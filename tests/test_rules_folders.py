@@ -21,6 +21,7 @@ from pathlib import Path
 import pytest
 
 from qp_redundancy.cli import main
+from qp_redundancy.errors import ResultsError
 from qp_redundancy.harness.results.folders import PREVIOUS, commit_folder, is_results_folder
 from tests.helpers import ROOT
 from tests.reliability_helpers import quick_config, tree, write_config
@@ -212,10 +213,8 @@ def test_a_results_folder_holding_an_input_of_the_run_is_refused(tmp_path, capsy
 def test_a_folder_a_sweep_is_writing_in_is_refused_to_every_other_command(tmp_path, capsys) -> None:
     out = tmp_path / "busy"
     holder = (
-        "import sys; from qp_redundancy.harness.results.folders import open_results_folder\n"
-        "from qp_redundancy.harness.results.locks import writing_in\n"
-        f"open_results_folder({str(out)!r}, 'sweep')\n"
-        f"with writing_in({str(out)!r}):\n    print('ready', flush=True); sys.stdin.read()\n"
+        "import sys; from qp_redundancy.harness.results.folders import writing_in\n"
+        f"with writing_in({str(out)!r}, 'sweep'):\n    print('ready', flush=True); sys.stdin.read()\n"
     )
     process = subprocess.Popen(
         [sys.executable, "-c", holder], cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
@@ -228,11 +227,37 @@ def test_a_folder_a_sweep_is_writing_in_is_refused_to_every_other_command(tmp_pa
             code, err = run([*args, "--out", str(out)], capsys)
             assert_one_line_error(code, err)
             assert "in use" in err, err
+        code, err = run(["report", str(out)], capsys)  # the sweep's own report would replace it
+        assert_one_line_error(code, err)
+        assert "in use" in err, err
         assert tree(out) == before  # the sweep's folder is left as it is
     finally:
         process.communicate("")
     assert main(["run", config, "--out", str(out), "--quiet"]) == 0  # free again: replaced as usual
     assert (out / PREVIOUS / ".qp-redundancy-results").is_file()
+
+    # A run that began before the sweep took the folder keeps its results beside it.
+    later = tmp_path / "later"
+    holders: list[subprocess.Popen] = []
+
+    def fill_while_a_sweep_starts(staging: Path) -> None:
+        (staging / "metrics.json").write_text("{}")
+        script = holder.replace(repr(str(out)), repr(str(later)))
+        holders.append(
+            subprocess.Popen(
+                [sys.executable, "-c", script], cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+            )
+        )
+        assert holders[0].stdout is not None and holders[0].stdout.readline().strip() == "ready"
+
+    try:
+        with pytest.raises(ResultsError, match="a sweep or benchmark began writing there"):
+            commit_folder(later, fill_while_a_sweep_starts)
+    finally:
+        holders[0].communicate("")
+    assert sorted(p.name for p in later.iterdir()) == [".qp-redundancy-results"]  # the sweep's, untouched
+    kept = [p for p in tmp_path.iterdir() if p.name.startswith("later.unsaved-")]
+    assert len(kept) == 1 and (kept[0] / "metrics.json").is_file()
 
 
 def _start(args: list[str], cwd: Path) -> subprocess.Popen:

@@ -959,6 +959,21 @@ def _model_file(folder, name: str, joint: str = 'range="-3 3"', site: str = 'pos
     return str(path)
 
 
+_TENDON = '<tendon><fixed name="t" limited="true" range="-{0} {0}"><joint joint="j1" coef="1"/></fixed></tendon>'
+
+
+def test_couplings_the_joints_never_meet_are_accepted(tmp_path) -> None:
+    """A tendon range wider than the joint's (+-3 degrees, MJCF's default unit) never binds; an
+    inactive equality constrains nothing: both models load."""
+    from qp_redundancy import Scene
+
+    for extra in (_TENDON.format(10), '<equality><joint joint1="j1" active="false"/></equality>'):
+        scene = Scene.load(
+            _model_file(tmp_path, "ok.xml", extra=extra), robot={"model": "ok.xml", "start": {"q": [0.5]}}
+        )
+        assert scene.nv == 1
+
+
 @pytest.mark.parametrize(
     "case",
     [
@@ -971,6 +986,7 @@ def _model_file(folder, name: str, joint: str = 'range="-3 3"', site: str = 'pos
         "joint_range_reversed",
         "nan_in_the_model",
         "equality_constraint_in_the_model",
+        "tendon_range_the_joints_reach",
         "model_is_a_folder",
         "sphere_without_pos",
         "box_with_two_sizes",
@@ -1037,6 +1053,11 @@ def test_bad_input_is_named_under_its_own_key(tmp_path, capsys, monkeypatch, cas
                     **small,
                 }
             ),
+            [],
+            "robot.model",
+        ),
+        "tendon_range_the_joints_reach": (
+            quick_config(robot={"model": _model_file(tmp_path, "t.xml", extra=_TENDON.format(0.01)), **small}),
             [],
             "robot.model",
         ),

@@ -40,24 +40,11 @@ def check_model(model: mujoco.MjModel) -> None:
     """Raise SceneError for a joint other than a hinge or a slide (a free or ball joint makes
     positions and velocities of different sizes, which no controller here handles), for a
     joint range whose lower end is above its upper end (MuJoCo leaves such a joint unlimited
-    without a word), for a model number that is not finite, and for an active equality
-    constraint or a tendon with a length range: both couple or bound joints, which kinematic
-    control moves independently and up to their own ranges only, so every figure would be of
-    another robot than the model describes."""
-    active = [e for e in range(model.neq) if model.eq_active0[e]]
-    if active:
-        name = model.equality(active[0]).name or f"#{active[0]}"
-        raise SceneError(
-            f"the model has {len(active)} active equality constraint(s) (first: '{name}'), which couple or lock "
-            "joints; joints are controlled independently here: remove them (or set active='false')"
-        )
-    bounded = [t for t in range(model.ntendon) if model.tendon_limited[t]]
-    if bounded:
-        name = model.tendon(bounded[0]).name or f"#{bounded[0]}"
-        raise SceneError(
-            f"the model has {len(bounded)} tendon(s) with a length range (first: '{name}'), which bound joints "
-            "together; only joint ranges are kept here: remove the range (or the tendon)"
-        )
+    without a word), for a model number that is not finite, and for a coupling of the joints
+    the controllers would ignore (:func:`joint_coupling`)."""
+    coupling = joint_coupling(model)
+    if coupling is not None:
+        raise SceneError(coupling)
     for name in _FINITE_FIELDS:
         if not np.isfinite(getattr(model, name)).all():
             raise SceneError(f"the model holds a value that is not finite (NaN or inf) in {name}")
@@ -87,3 +74,56 @@ def shipped_scene(path: Path) -> Path:
         if candidate.is_file():
             return candidate
     return path
+
+
+def _moves(model: mujoco.MjModel, kind: int, index: int) -> bool:
+    """Whether the body (or the site's body) ``index`` of an equality is moved by a joint."""
+    body = int(model.site_bodyid[index]) if kind == int(mujoco.mjtObj.mjOBJ_SITE) else index
+    return int(model.body_weldid[body]) != 0  # welded to the world: it never moves
+
+
+def _tendon_can_bind(model: mujoco.MjModel, tendon: int) -> bool:
+    """Whether a limited tendon's range can bind within the joints' ranges: a fixed tendon's
+    length sum c_i q_i spans [sum min(c_i lo_i, c_i hi_i), sum max(...)] over the joint box; a
+    spatial tendon (through sites) is taken to bind."""
+    start, count = int(model.tendon_adr[tendon]), int(model.tendon_num[tendon])
+    shortest = longest = 0.0
+    for w in range(start, start + count):
+        if int(model.wrap_type[w]) != int(mujoco.mjtWrap.mjWRAP_JOINT):
+            return True
+        joint, coefficient = int(model.wrap_objid[w]), float(model.wrap_prm[w])
+        if not model.jnt_limited[joint]:
+            return True
+        ends = [coefficient * float(value) for value in model.jnt_range[joint]]
+        shortest, longest = shortest + min(ends), longest + max(ends)
+    lower, upper = model.tendon_range[tendon]
+    return bool(shortest < lower or longest > upper)
+
+
+def joint_coupling(model: mujoco.MjModel) -> str | None:
+    """Why the model couples or bounds its joints in a way kinematic control cannot keep (it
+    moves every joint independently, within its own range), or None: an active equality
+    constraint on a joint, a tendon, or a body a joint moves (a weld of fixtures to the world
+    is harmless), or a tendon length range the joint ranges can reach. Every figure of such a
+    model would be of another robot than it describes."""
+    joint_kind, tendon_kind = int(mujoco.mjtEq.mjEQ_JOINT), int(mujoco.mjtEq.mjEQ_TENDON)
+    for e in range(model.neq):
+        kind = int(model.eq_type[e])
+        if not model.eq_active0[e] or kind == int(mujoco.mjtEq.mjEQ_FLEX):
+            continue
+        objects = (int(model.eq_obj1id[e]), int(model.eq_obj2id[e]))
+        bodies = [o for o in objects if o >= 0]
+        if kind in (joint_kind, tendon_kind) or any(_moves(model, int(model.eq_objtype[e]), o) for o in bodies):
+            name = model.equality(e).name or f"#{e}"
+            return (
+                f"the model's equality constraint '{name}' couples or locks the robot's joints, which are "
+                "controlled independently here: remove it (or set active='false')"
+            )
+    for t in range(model.ntendon):
+        if model.tendon_limited[t] and _tendon_can_bind(model, t):
+            name = model.tendon(t).name or f"#{t}"
+            return (
+                f"the model's tendon '{name}' has a length range the joints can reach, which would bound them "
+                "together; only joint ranges are kept here: remove the range (or the tendon)"
+            )
+    return None

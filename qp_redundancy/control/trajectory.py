@@ -164,7 +164,10 @@ class LineTrajectory:
             raise ConfigError("<arguments>", "legs", f"expected a whole number of legs >= 1, got {self.legs!r}")
         object.__setattr__(self, "legs", legs)
         object.__setattr__(self, "start", start)
-        object.__setattr__(self, "profile", LegProfile(self.leg_time, self.blend))
+        profile = LegProfile(self.leg_time, self.blend)  # checks both, as plain floats
+        object.__setattr__(self, "profile", profile)
+        object.__setattr__(self, "leg_time", profile.leg_time)
+        object.__setattr__(self, "blend", profile.blend)
 
     @classmethod
     def for_periods(

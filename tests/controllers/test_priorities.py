@@ -91,3 +91,37 @@ def test_inequality_slack_of_a_higher_level_is_never_relaxed(scene: Scene) -> No
     assert final >= top - SOLVER_TOLERANCE  # not relaxed by tracking below
     free = HierarchicalQpController(DT, levels=[["ee"], ["posture"]])
     assert one_tick(free, scene, q, reference)[0] < 0  # what tracking alone would do
+
+
+@pytest.mark.parametrize("min_distance", [0.02, 0.3])
+def test_inequality_rows_on_a_lower_level_are_solved_and_their_relaxation_said(min_distance: float) -> None:
+    """Distance inequalities on the second level (under tracking): kept to within the
+    linearisation where tracking leaves room (2 cm), relaxed and reported where it does not
+    (30 cm); never a failed solve (the level's two-sided joint rows once had bounds of the
+    slack-extended size, and every tick failed)."""
+    from qp_redundancy.harness.config import load_experiment
+    from qp_redundancy.harness.runner import run_experiment
+
+    keep = f"{{type: obstacle_distance, mode: inequality, min_distance: {min_distance}, detection_distance: 0.5"
+    experiment = load_experiment(
+        "compare",
+        [
+            "periods=1",
+            f"controllers.lower.tasks.keep_red={keep}, obstacle: obstacle_red}}",
+            f"controllers.lower.tasks.keep_green={keep}, obstacle: obstacle_green}}",
+            "controllers.lower.type=hierarchical_qp",
+            "controllers.lower.levels=[[ee], [keep_red, keep_green], [posture]]",
+        ],
+    )
+    experiment.controllers = {"lower": experiment.controllers["lower"]}
+    metrics = run_experiment(experiment).metrics["lower"]
+    kinds = [e["kind"] for e in metrics["events"]]
+    assert metrics["solver_failures"] == 0 and "solver_failure" not in kinds
+    assert metrics["ee_error_max_m"] < 1e-3  # tracking above is kept either way
+    assert len(kinds) < 20  # a relaxation is said once per episode, not once per tick
+    if min_distance == 0.02:
+        # Rows on the linearised distance, relaxed by micrometres where a joint is at its speed
+        # bound: the true distance stays within 2 mm of the bound.
+        assert metrics["min_clearance_m"] >= 0.02 - 2e-3
+    else:
+        assert metrics["min_clearance_m"] < 0.3 and kinds.count("constraint_relaxed") >= 1

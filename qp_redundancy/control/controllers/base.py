@@ -100,11 +100,21 @@ class Controller(abc.ABC, Generic[P]):
                 if not hasattr(scene, "nv") or not hasattr(scene, "model"):
                     raise InputError(f"scene: expected a Scene (Scene.load), got {one_line(scene, 80)}")
                 q0 = check_joint_vector(q0, scene.nv, "q0")
+                own = self.__dict__
+                if own.get("_resetting"):  # a subclass's reset calling its parent's: checked once
+                    original_reset(self, scene, q0)
+                    return
                 # What a configuration file is checked for at load (a task's body that the
                 # scene lacks, a gain too high for dt), checked for a controller built in
-                # Python too: one line now, not a MuJoCo KeyError at the first tick.
-                type(self).check_scene(self.params, scene, self.dt, "<arguments>", "")
-                original_reset(self, scene, q0)
+                # Python too: one line now, not a MuJoCo KeyError at the first tick. (A type
+                # whose __init__ sets no params or dt has nothing to check.)
+                if own.get("params") is not None and own.get("dt") is not None:
+                    type(self).check_scene(own["params"], scene, own["dt"], "<arguments>", "")
+                own["_resetting"] = True
+                try:
+                    original_reset(self, scene, q0)
+                finally:
+                    own["_resetting"] = False
                 self.__dict__["_was_reset"] = True
                 self.__dict__["_ones"] = np.ones(scene.nv)
 

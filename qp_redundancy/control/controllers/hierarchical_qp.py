@@ -230,9 +230,10 @@ class HierarchicalQpController(QpController[HierarchicalQpParams]):
             np.subtract(lb, dq, out=box_lb[:nv])
             np.subtract(ub, dq, out=box_ub[:nv])
             box_rows = None
-            if not first:
+            if not first:  # two-sided rows [N 0], one per joint, so bounds of nv entries
                 box_rows = arrays.box_rows
                 box_rows[:, :nv] = N
+                box_lb, box_ub = box_lb[:nv], box_ub[:nv]
             solution = backend.solve(
                 P, q, G if len(G) else None, h if len(h) else None, lb=box_lb, ub=box_ub, B=box_rows
             )

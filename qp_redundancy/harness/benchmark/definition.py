@@ -6,7 +6,6 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,7 +22,7 @@ from ..config.experiment import EXPERIMENT_KEYS
 from ..config.overrides import check_base_overrides
 from ..results.folders import check_plain_name
 from ..runner import build_scene
-from ..sweep.definition import fixed_settings
+from ..sweep.definition import code_digest, fixed_settings
 from .feasibility import clearance
 from .sampling import Distribution, draw, parse_distributions
 
@@ -75,7 +74,10 @@ class Suite:
 
     def input_files(self) -> list[str]:
         """The files the suite reads: its own, its base and those of its scenes' runs."""
-        return [self.source, str(self.base_path), *(self.scenes[0].experiment.input_files() if self.scenes else [])]
+        files = [self.source, str(self.base_path)]
+        for scene in self.scenes:
+            files += [f for f in scene.experiment.input_files() if f not in files]
+        return files
 
     @property
     def sampled_keys(self) -> list[str]:
@@ -87,32 +89,16 @@ def set_string(key: str, value: Any) -> str:
     return f"{key}={json.dumps(value)}"
 
 
-def scene_files_digest(path: Path) -> str:
-    """SHA-256 over the scene file and every file it includes (``<include file=...>``),
-    recursively: a scene's identity is its contents, not its name."""
-    digest = hashlib.sha256()
-    seen: set[Path] = set()
-    pending = [Path(path).resolve()]
-    while pending:
-        current = pending.pop(0)
-        if current in seen or not current.is_file():
-            continue
-        seen.add(current)
-        data = current.read_bytes()
-        digest.update(current.name.encode() + b"\0" + data)
-        for name in re.findall(rb'<include\s+file\s*=\s*"([^"]+)"', data):
-            pending.append((current.parent / name.decode()).resolve())
-    return digest.hexdigest()
-
-
 def scene_hash(experiment: Experiment, feasibility: FeasibilitySettings | None) -> str:
-    """Identity of a scene's job: resolved configuration, scene files' contents, the plugins'
-    source files, ceiling settings and this package's version."""
+    """Identity of a scene's job: every input that can change one of its numbers, i.e. the
+    resolved configuration, the compiled scene (the MJCF, what it includes, its meshes), the
+    ceiling's settings and the code (version and source files, the plugins' too)."""
     document = {
         "config": experiment.resolved(),
-        "scene_files": scene_files_digest(experiment.scene_path),
+        "scene": experiment.scene_digest,
         "feasibility": None if feasibility is None else feasibility.__dict__,
         "version": __version__,
+        "code": code_digest(),
     }
     if experiment.plugins_digest:  # without plugins, the identity (and the cache) of before
         document["plugins"] = experiment.plugins_digest

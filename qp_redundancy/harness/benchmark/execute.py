@@ -14,8 +14,7 @@ import numpy as np
 from .. import runner
 from ..config import Experiment
 from ..engine import Job, JobOutcome, run_jobs
-from ..results.folders import open_results_folder
-from ..results.locks import writing_in
+from ..results.folders import writing_in
 from .definition import FeasibilitySettings, Suite
 from .feasibility import clearance_ceiling
 
@@ -113,10 +112,9 @@ def run_benchmark(
     """Run every scene not cached in ``out_dir``/scenes (all with ``force``) on ``engine``
     (see :func:`~qp_redundancy.harness.engine.run_jobs`). ``out_dir`` is opened as a
     benchmark's results folder first
-    (:func:`~qp_redundancy.harness.results.folders.open_results_folder`: the results of a
+    (:func:`~qp_redundancy.harness.results.folders.writing_in`: the results of a
     run or a sweep there go to ``previous/``)."""
-    open_results_folder(out_dir, "benchmark")
-    with writing_in(out_dir):  # no other command swaps the folder away meanwhile
+    with writing_in(out_dir, "benchmark"):  # no other command takes the folder meanwhile
         outcome = BenchmarkOutcome(suite, engine=engine)
 
         def report(jobs: JobOutcome, total: int) -> None:
@@ -125,7 +123,7 @@ def run_benchmark(
                 progress(jobs.done, total, outcome)
 
         jobs = [
-            Job(s.key, (s.experiment, suite.feasibility), {"index": s.index, "overrides": s.overrides})
+            Job(s.key, (s.experiment, suite.feasibility), {"overrides": s.overrides}, {"index": s.index})
             for s in suite.scenes
         ]
         done = run_jobs(jobs, run_scene, out_dir / "scenes", engine, workers, address, force, report)

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..results.files import json_text, write_atomic
-from ..results.locks import writing_in
+from ..results.folders import writing_in
 from ..results.plots import save_figure
 from ..results.report import write_report
 from ..sweep.output import rows_csv

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 from ...control.controllers import Controller, parse_controller
-from ...control.model_file import SHIPPED_SCENES
+from ...control.model_file import SHIPPED_SCENES, shipped_scene
 from ...control.motion import build_motion
 from ...control.params import Ge, Gt, OneOf, parse_dataclass, plain
 from ...control.plant import substeps
@@ -119,15 +119,42 @@ def _resolved_controller(controller: ControllerConfig) -> dict[str, Any]:
 
 
 def resolve_scene(scene: str, config_dir: Path) -> Path:
-    """A scene path: absolute, or relative to the config's folder, the working folder, the
-    config folder's parent, or the shipped scenes, first match."""
+    """A scene path: absolute, or relative to the config's folder, the working folder or the
+    config folder's parent, or a shipped scene (:func:`~qp_redundancy.control.model_file.shipped_scene`:
+    by name too), first match."""
     path = Path(scene)
     if path.is_absolute():
         return path
-    for root in (config_dir, Path.cwd(), config_dir.parent, DATA):
+    for root in (config_dir, Path.cwd(), config_dir.parent):
         if (root / path).is_file():
             return (root / path).resolve()
-    return (Path.cwd() / path).resolve()
+    shipped = shipped_scene(path)
+    return shipped.resolve() if shipped.is_file() else (Path.cwd() / path).resolve()
+
+
+PLUGIN_MODULE_PREFIX = "qp_redundancy_plugin_"
+"""The name of a ``.py`` plugin's module starts so (the rest: its file's stem and a hash of its path)."""
+
+
+# The source files each .py plugin brought in at its first import (itself and the modules
+# beside it it imported), by its path: hashed again at every load, so an edit of any counts.
+_PLUGIN_SOURCES: dict[Path, list[Path]] = {}
+
+
+def _sources(module: Any, before: set[str] | None) -> list[Path]:
+    """The source files of a plugin module: a package's every ``.py`` file; a module's own file
+    and those of the modules first imported with it (``before``: the modules loaded until
+    then) from its folder and below."""
+    paths = getattr(module, "__path__", None)
+    if paths is not None:
+        return sorted({f.resolve() for folder in paths for f in Path(folder).rglob("*.py")})
+    own = Path(module.__file__).resolve()
+    files = {own}
+    for name in set(sys.modules) - (before if before is not None else set(sys.modules)):
+        other = getattr(sys.modules.get(name), "__file__", None)
+        if other and Path(other).resolve().is_relative_to(own.parent):
+            files.add(Path(other).resolve())
+    return sorted(files)
 
 
 def load_plugins(plugins: list[str], source: str, config_dir: Path) -> tuple[list[str], str]:
@@ -138,48 +165,52 @@ def load_plugins(plugins: list[str], source: str, config_dir: Path) -> tuple[lis
     Returns:
         The plugins as found (a ``.py`` file as its absolute path, so that a results folder's
         recorded configuration loads from anywhere) and a hash of their source files (a
-        cached point or scene is of the plugins' code as it was).
+        cached point or scene is of the plugins' code as it was: :func:`_sources`).
 
     Raises:
         ConfigError: a plugin that cannot be found or fails to import.
     """
     found: list[str] = []
-    digest = hashlib.sha256()
+    files: list[Path] = []
     for i, plugin in enumerate(plugins):
         key = f"plugins[{i}]"
         try:
             if plugin.endswith(".py"):
                 path = (config_dir / plugin).resolve()
                 found.append(str(path))
-                if path.is_file():
-                    digest.update(path.read_bytes())
-                name = f"qp_redundancy_plugin_{path.stem}_{abs(hash(str(path)))}"
-                if name in sys.modules:
-                    continue
-                spec = importlib.util.spec_from_file_location(name, path)
-                if spec is None or spec.loader is None or not path.is_file():
-                    raise ConfigError(source, key, f"plugin file not found: {path}")
-                module = importlib.util.module_from_spec(spec)
-                sys.modules[name] = module
-                try:
-                    spec.loader.exec_module(module)
-                except BaseException:
-                    del sys.modules[name]
-                    raise
+                name = f"{PLUGIN_MODULE_PREFIX}{path.stem}_{hashlib.sha256(str(path).encode()).hexdigest()[:12]}"
+                if name not in sys.modules:
+                    spec = importlib.util.spec_from_file_location(name, path)
+                    if spec is None or spec.loader is None or not path.is_file():
+                        raise ConfigError(source, key, f"plugin file not found: {path}")
+                    module = importlib.util.module_from_spec(spec)
+                    before = set(sys.modules)
+                    sys.modules[name] = module
+                    try:
+                        spec.loader.exec_module(module)
+                    except BaseException:
+                        del sys.modules[name]
+                        raise
+                    _PLUGIN_SOURCES[path] = _sources(module, before)
+                files += _PLUGIN_SOURCES.get(path, [path])
             # A folder (without __init__.py it imports as an empty namespace) registers nothing.
             else:
                 found.append(plugin)
-                if (config_dir / plugin).is_dir() or (
-                    module_file := getattr(importlib.import_module(plugin), "__file__", None)
-                ) is None:
+                folder = config_dir / plugin
+                plain_folder = folder.is_dir() and not (folder / "__init__.py").is_file()
+                named = None if plain_folder else importlib.import_module(plugin)
+                if named is None or getattr(named, "__file__", None) is None:
                     raise ConfigError(source, key, f"expected a .py file or a module, got the folder {plugin!r}")
-                digest.update(Path(module_file).read_bytes())
+                files += _sources(named, None)
         except ConfigError:
             raise
         except Exception as exc:  # the plugin's own failure, reported as bad input
             raise ConfigError(source, key, f"cannot import plugin {plugin!r}: {type(exc).__name__}: {exc}") from None
         except SystemExit as exc:  # a plugin that exits on import would end the command silently
             raise ConfigError(source, key, f"plugin {plugin!r} called sys.exit({exc.code!r}) on import") from None
+    digest = hashlib.sha256()
+    for file in files:
+        digest.update(str(file).encode() + b"\0" + (file.read_bytes() if file.is_file() else b""))
     return found, digest.hexdigest()[:16] if plugins else ""
 
 

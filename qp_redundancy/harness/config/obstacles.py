@@ -43,6 +43,9 @@ _MOTION_KEYS = {
 
 
 def check_motion(motion: MotionConfig, source: str, key: str) -> None:
+    """Raise ConfigError for a motion law at ``key`` that cannot run as given: a key its type
+    does not read (it would be dropped without a word), a vector without 3 components, a zero
+    sinusoid axis, waypoints whose times and points differ in number or do not increase."""
     defaults = MotionConfig()
     for name in sorted({k for keys in _MOTION_KEYS.values() for k in keys} - set(_MOTION_KEYS[motion.type])):
         if getattr(motion, name) != getattr(defaults, name):  # it would be dropped without a word

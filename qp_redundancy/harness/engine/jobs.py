@@ -36,11 +36,14 @@ Stream = Iterator[tuple[str, Any, BaseException | None]]
 @dataclass
 class Job:
     """One unit of work: ``worker(payload)``, cached under ``key``, with ``config`` stored
-    beside its result so a cache file says what it holds."""
+    beside its result so a cache file says what it holds (a cached result is used only for
+    the same ``config``), and ``label``, stored too but not compared: where the job stands in
+    its batch (a benchmark scene's index), which another batch may give the same job."""
 
     key: str
     payload: Any
     config: Any = None
+    label: Any = None
 
 
 @dataclass
@@ -68,13 +71,14 @@ def result_digest(result: Any) -> str:
 
 def cache_text(job: Job, result: Any) -> str:
     """What the cache file of ``job`` holds: its configuration, its result and the result's hash."""
-    return json_text({"config": job.config, "result": result, "digest": result_digest(result)}, indent=None)
+    document = {"config": job.config, "label": job.label, "result": result, "digest": result_digest(result)}
+    return json_text(document, indent=None)
 
 
 def read_cached(path: Path, job: Job) -> tuple[Any] | None:
     """(result,) cached at ``path`` for ``job``, or None when there is none or it cannot be
     trusted: a file that is not JSON or lacks its parts, whose result does not match the hash
-    written with it (edited by hand, or by a version that wrote none), or whose stored
+    written with it (edited by hand), or whose stored
     configuration is not the job's (metrics of another point under this name), is named in a
     warning and recomputed."""
     if not path.is_file():
@@ -85,7 +89,8 @@ def read_cached(path: Path, job: Job) -> tuple[Any] | None:
     except (ValueError, KeyError, TypeError, AttributeError, UnicodeDecodeError, RecursionError):
         log.warning("%s: damaged cache file; recomputing it", path)
         return None
-    if digest != result_digest(result):
+    # A file from before the hash was written has none: trusted as it was then.
+    if digest is not None and digest != result_digest(result):
         log.warning("%s: damaged cache file (its result does not match its hash); recomputing it", path)
         return None
     if stored != json.loads(json_text(job.config)):

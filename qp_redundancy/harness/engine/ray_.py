@@ -8,11 +8,15 @@ they finish, so caching and resuming work as with the local pool.
 
 from __future__ import annotations
 
+import signal
 import socket
+import sys
+import threading
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from ...errors import EnvironmentProblem
+from ..config.experiment import PLUGIN_MODULE_PREFIX
 
 if TYPE_CHECKING:
     from .jobs import Job, Stream, Worker
@@ -63,6 +67,8 @@ def ray_stream(
     ray = _ray()
     started = False
     if not ray.is_initialized():
+        main = threading.current_thread() is threading.main_thread()
+        terminate = signal.getsignal(signal.SIGTERM) if main else None
         try:
             if address:
                 ray.init(address=address, log_to_driver=False, logging_level="ERROR")
@@ -72,7 +78,15 @@ def ray_stream(
             raise EnvironmentProblem(
                 f"--engine ray: cannot start or reach Ray ({' '.join(str(exc).split())})"
             ) from None
+        finally:
+            # ray.init puts its own SIGTERM handler in (exit status 15 and a stack dump): the
+            # command's own comes back, so SIGTERM ends a sweep as on the local engine.
+            if main and terminate is not None:
+                signal.signal(signal.SIGTERM, terminate)
         started = True
+    for name, module in list(sys.modules.items()):
+        if name.startswith(PLUGIN_MODULE_PREFIX):  # a plugin file no worker can import: sent by value
+            ray.cloudpickle.register_pickle_by_value(module)
     task = ray.remote(num_cpus=1, max_retries=0)(_apply)
     refs = {task.remote(worker, job.payload): key for key, job in jobs.items()}
 

@@ -14,6 +14,7 @@ never loses the last results and two runs committing to one folder never lose ei
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import fnmatch
 import json
@@ -21,11 +22,11 @@ import os
 import shutil
 import stat
 import tempfile
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 from ...errors import ConfigError, ResultsError, one_line
-from .locks import MARKER, held_signals, locked, written_elsewhere
+from .locks import IN_USE, MARKER, held, held_signals, hold, locked, release, written_elsewhere
 
 PREVIOUS = "previous"
 NAME_MAX_CHARS = 100
@@ -89,9 +90,10 @@ def _written_by_the_tool(record: Path) -> bool:
 
 def is_results_folder(path: Path) -> bool:
     """True if ``path`` is a folder this tool created: it holds :data:`MARKER`, or (written by
-    an older version) a metrics.json or sweep.json with the tool's provenance and only files
-    the tool writes. A folder of the user's that merely holds such names is not one: it would
-    be replaced, its files moved to ``previous/`` and dropped at the next run."""
+    an older version, from when results recorded their provenance) a metrics.json or
+    sweep.json with the tool's provenance and only files the tool writes. A folder of the
+    user's that merely holds such names is not one: it would be replaced, its files moved to
+    ``previous/`` and dropped at the next run."""
     path = Path(path)
     if (path / MARKER).is_file():
         return True
@@ -129,7 +131,7 @@ def check_new_names(path: Path, what: str) -> None:
             continue
 
 
-def check_output_folder(path: Path, inputs: Iterable[str | Path] = ()) -> Path:
+def check_output_folder(path: Path, inputs: Iterable[str | Path] = (), kind: str | None = None) -> Path:
     """Check, before any work, that results may be written to ``path``; returns it.
 
     Allowed: a path that does not exist (its parent is created), an empty folder, or a
@@ -137,6 +139,8 @@ def check_output_folder(path: Path, inputs: Iterable[str | Path] = ()) -> Path:
     folder holding anything else, the working folder or one of its parents, and a folder
     holding one of the files the command reads, ``inputs`` (the configuration, the model,
     a plugin): replacing the folder would move it to ``previous/`` and the next run drop it.
+    ``kind`` (``"sweep"``, ``"benchmark"``): the command writes in place, so a folder of its
+    own kind, reused as it is, may hold its inputs.
 
     Raises:
         ResultsError: one line naming the folder and why.
@@ -151,7 +155,7 @@ def check_output_folder(path: Path, inputs: Iterable[str | Path] = ()) -> Path:
         raise ResultsError(f"{path}: is a symbolic link; give --out a new or empty folder, not a link")
     if path.exists() and not path.is_dir():
         raise ResultsError(f"{path}: exists and is not a folder; give --out a new or empty folder")
-    if path.is_dir():
+    if path.is_dir() and not (kind is not None and results_kind(path) in (None, kind)):
         real = Path(os.path.realpath(path))
         for given in inputs:
             item = Path(os.path.realpath(given))
@@ -161,9 +165,7 @@ def check_output_folder(path: Path, inputs: Iterable[str | Path] = ()) -> Path:
                     "previous/, the next one drop it); give --out another folder"
                 )
     if path.is_dir() and written_elsewhere(path):
-        raise ResultsError(
-            f"{path}: in use: another command (a sweep or benchmark) is writing there now; nothing was written"
-        )
+        raise ResultsError(f"{path}: {IN_USE}")
     if path.is_dir() and not is_results_folder(path) and any(path.iterdir()):
         raise ResultsError(
             f"{path}: not empty and not a results folder ({_describe(path)}); nothing was written; "
@@ -228,21 +230,44 @@ def results_kind(path: Path) -> str | None:
     return None
 
 
-def open_results_folder(path: Path, kind: str | None = None) -> Path:
-    """Create (or reuse) a results folder written into in place, e.g. a sweep's: the checks
-    of :func:`check_output_folder`, then the folder and its marker.
+@contextlib.contextmanager
+def writing_in(path: Path, kind: str | None = None) -> Iterator[Path]:
+    """The block during which this process writes into the results folder ``path`` in place
+    (a sweep's or benchmark's points, then its tables); yields the folder.
 
-    With ``kind`` (``"sweep"`` or ``"benchmark"``), a results folder another command wrote
-    (a run's, say) is replaced as :func:`commit_folder` replaces one: its content, whole,
-    goes to ``previous/`` (the one before it dropped), so the folder never mixes the files
-    of two commands. A folder of the same kind is reused, its cache with it.
+    First the checks of :func:`check_output_folder`; then, under the lock on the parent folder
+    that :func:`commit_folder` takes too: with ``kind`` (``"sweep"``, ``"benchmark"``), a
+    results folder another command wrote (a run's, say) is replaced as :func:`commit_folder`
+    replaces one (its content, whole, to ``previous/``, the one before dropped), the folder and
+    its marker are made, and the marker is locked for the block. Every other command refuses
+    the folder meanwhile ("in use"), and a run that finishes meanwhile keeps its results beside
+    it, so no folder mixes two commands' files. Blocks of one process nest (the tables written
+    inside the block of the points take no second lock).
+
+    Raises:
+        ResultsError: the folder may not be written, or another command writes there now.
     """
-    path = check_output_folder(path)
-    if kind is not None and path.is_dir() and results_kind(path) not in (None, kind):
-        commit_folder(path, lambda staging: None)
-    path.mkdir(parents=True, exist_ok=True)
-    (path / MARKER).touch()
-    return path
+    if held(path):
+        hold(path)
+    else:
+        path = check_output_folder(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with held_signals(), locked(path.parent):
+            if path.is_dir() and written_elsewhere(path):
+                raise ResultsError(f"{path}: {IN_USE}")
+            if kind is not None and path.is_dir() and results_kind(path) not in (None, kind):
+                staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.staging-", dir=path.parent))
+                apply_umask(staging, folder=True)
+                (staging / MARKER).touch()
+                _swap_in(staging, path)
+            path.mkdir(exist_ok=True)
+            (path / MARKER).touch()
+            hold(path)
+        shutil.rmtree(path / PREVIOUS / PREVIOUS, ignore_errors=True)
+    try:
+        yield path
+    finally:
+        release(path)
 
 
 _AT_FDCWD = -100
@@ -292,25 +317,35 @@ def commit_folder(out_dir: Path, fill: Callable[[Path], None]) -> Path:
         raise
     with held_signals(), locked(out_dir.parent):
         replaced = out_dir.is_dir() and not out_dir.is_symlink()
-        if replaced and not is_results_folder(out_dir) and any(out_dir.iterdir()):
+        elsewhere = replaced and written_elsewhere(out_dir)
+        if elsewhere or (replaced and not is_results_folder(out_dir) and any(out_dir.iterdir())):
             kept = _unsaved_name(out_dir)
             os.replace(staging, kept)
-            raise ResultsError(f"{out_dir}: became a folder of other files during the run; results kept in {kept}")
-        if not replaced:
-            os.rename(staging, out_dir)
-        elif _exchange(staging, out_dir):  # one step: the new run in place, the old at `staging`
-            if any(staging.iterdir()):
-                os.rename(staging, out_dir / PREVIOUS)
-            else:
-                staging.rmdir()
-        else:  # two steps; in between, everything is inside `staging`
-            if any(out_dir.iterdir()):
-                os.rename(out_dir, staging / PREVIOUS)
-            else:
-                out_dir.rmdir()
-            os.rename(staging, out_dir)
+            why = "a sweep or benchmark began writing there" if elsewhere else "became a folder of other files"
+            raise ResultsError(f"{out_dir}: {why} during the run; results kept in {kept}")
+        _swap_in(staging, out_dir)
     shutil.rmtree(out_dir / PREVIOUS / PREVIOUS, ignore_errors=True)
     return out_dir
+
+
+def _swap_in(staging: Path, out_dir: Path) -> None:
+    """Move ``staging`` into place as ``out_dir``: renamed onto it, or, where a folder is there
+    already, swapped with it in one atomic step (Linux; elsewhere two renames, with everything
+    inside ``staging`` in between) and the old folder moved in as ``previous/``. The caller
+    holds the parent folder's lock."""
+    if not (out_dir.is_dir() and not out_dir.is_symlink()):
+        os.rename(staging, out_dir)
+    elif _exchange(staging, out_dir):  # one step: the new folder in place, the old at `staging`
+        if any(staging.iterdir()):
+            os.rename(staging, out_dir / PREVIOUS)
+        else:
+            staging.rmdir()
+    else:  # two steps; in between, everything is inside `staging`
+        if any(out_dir.iterdir()):
+            os.rename(out_dir, staging / PREVIOUS)
+        else:
+            out_dir.rmdir()
+        os.rename(staging, out_dir)
 
 
 def keep_mode(temporary: Path, target: Path) -> None:
@@ -346,6 +381,8 @@ def check_render_out(out: Path | None, results: Path, kind: str) -> Path:
     # The file's folder (created if missing) must be one the file can be written in, tried
     # now: after the rendering, a read-only mount or a file in the way would cost the frames.
     parent = Path(os.path.abspath(out)).parent
+    if parent.is_dir() and written_elsewhere(parent):  # a sweep's or benchmark's folder, being written
+        raise ResultsError(f"{out}: {parent} is {IN_USE}")
     for ancestor in (parent, *parent.parents):
         if ancestor.exists():
             if not ancestor.is_dir():

@@ -64,38 +64,40 @@ def _lock_soon(handle: int) -> bool:
             time.sleep(0.005)
 
 
-@contextlib.contextmanager
-def writing_in(path: Path) -> Iterator[None]:
-    """The block during which this process writes into the results folder ``path`` in place
-    (a sweep's or benchmark's points, then its tables): every other command's
-    :func:`check_output_folder` refuses the folder meanwhile, so a run cannot swap it away
-    under a sweep and leave one folder mixing both commands' files. Blocks nest.
+IN_USE = "in use: another command (a sweep or benchmark) is writing there now; nothing was written"
+
+
+def hold(path: Path) -> None:
+    """Take the lock of the results folder ``path``'s marker for this process (see
+    :func:`~.folders.writing_in`), or one more level of it where this process holds it.
 
     Raises:
-        ResultsError: another process writes there now.
+        ResultsError: another process holds it.
     """
     key = Path(os.path.abspath(path))
-    held = _WRITING.get(key)
-    if held is None:
-        try:
-            handle = os.open(key / MARKER, os.O_RDONLY)
-        except OSError:  # no results folder (yet): nothing another command would take for one
-            handle = -1
-        if handle >= 0 and not _lock_soon(handle):
-            os.close(handle)
-            raise ResultsError(
-                f"{path}: in use: another command (a sweep or benchmark) is writing there now; nothing was written"
-            )
-        held = _WRITING[key] = [handle, 0]
-    held[1] += 1
-    try:
-        yield
-    finally:
-        held[1] -= 1
-        if held[1] == 0:
-            del _WRITING[key]
-            if held[0] >= 0:
-                os.close(held[0])
+    if key in _WRITING:
+        _WRITING[key][1] += 1
+        return
+    handle = os.open(key / MARKER, os.O_RDONLY)
+    if not _lock_soon(handle):
+        os.close(handle)
+        raise ResultsError(f"{path}: {IN_USE}")
+    _WRITING[key] = [handle, 1]
+
+
+def held(path: Path) -> bool:
+    """Whether this process holds the lock of ``path`` (:func:`hold`)."""
+    return Path(os.path.abspath(path)) in _WRITING
+
+
+def release(path: Path) -> None:
+    """One level of :func:`hold` undone; the lock is let go with the last."""
+    key = Path(os.path.abspath(path))
+    entry = _WRITING[key]
+    entry[1] -= 1
+    if entry[1] == 0:
+        del _WRITING[key]
+        os.close(entry[0])
 
 
 class _HeldSignals:

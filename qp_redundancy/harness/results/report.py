@@ -20,6 +20,7 @@ import yaml
 from ...errors import ResultsError
 from ..config.yaml_io import path_problem, shown_path
 from .files import write_atomic
+from .locks import IN_USE, written_elsewhere
 from .provenance import provenance_lines
 from .tables import definition_lines, event_lines, per_period_table, summary_table, trend_lines
 
@@ -194,7 +195,14 @@ def render_report(folder: Path, check_series: bool = True) -> str:
 
 
 def write_report(folder: Path) -> Path:
-    """(Re)write report.md in a results folder, atomically."""
+    """(Re)write report.md in a results folder, atomically; not in one another command (a
+    sweep or benchmark) is writing in, whose own report would replace it.
+
+    Raises:
+        ResultsError: the folder is in use, or holds no results :func:`render_report` can read.
+    """
+    if written_elsewhere(Path(folder)):
+        raise ResultsError(f"{folder}: {IN_USE}")
     target = Path(folder) / "report.md"
     write_atomic(target, render_report(folder))
     return target

@@ -56,10 +56,14 @@ class Sweep:
     base_dir: Path
     studies: list[Study]
     points: list[Point] = field(default_factory=list)
+    base_file: Path = Path()
 
     def input_files(self) -> list[str]:
-        """The files the sweep reads: its own and those of its points' runs."""
-        return [self.source, *(self.points[0].experiment.input_files() if self.points else [])]
+        """The files the sweep reads: its own, its base and those of every point's run."""
+        files = [self.source, str(self.base_file)]
+        for point in self.points:
+            files += [f for f in point.experiment.input_files() if f not in files]
+        return files
 
     @property
     def swept_keys(self) -> list[str]:
@@ -204,7 +208,7 @@ def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
     else:
         studies = [_expand_study("", {k: raw[k] for k in STUDY_KEYS if k in raw}, source)]
     name = check_plain_name(raw.get("name") or path.stem, source, "name")
-    sweep = Sweep(name, source, raw, base_raw, base_path.parent, studies)
+    sweep = Sweep(name, source, raw, base_raw, base_path.parent, studies, base_file=base_path)
     for study in studies:
         for index, overrides_ in enumerate(study.points):
             point_raw = copy.deepcopy(base_raw)

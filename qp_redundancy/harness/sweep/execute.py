@@ -11,8 +11,7 @@ from typing import Any
 from .. import runner
 from ..config import Experiment
 from ..engine import Job, JobOutcome, run_jobs
-from ..results.folders import open_results_folder
-from ..results.locks import writing_in
+from ..results.folders import writing_in
 from .definition import Sweep
 
 
@@ -48,10 +47,9 @@ def run_sweep(
     """Run every point not already cached in ``out_dir``/points (unless ``force``) on
     ``engine`` (see :func:`~qp_redundancy.harness.engine.run_jobs`); each finished point is
     cached at once, so an interrupted sweep resumes. ``out_dir`` is opened as a sweep's
-    results folder first (:func:`~qp_redundancy.harness.results.folders.open_results_folder`:
+    results folder first (:func:`~qp_redundancy.harness.results.folders.writing_in`:
     the results of a run or a benchmark there go to ``previous/``)."""
-    open_results_folder(out_dir, "sweep")
-    with writing_in(out_dir):  # no other command swaps the folder away meanwhile
+    with writing_in(out_dir, "sweep"):  # no other command takes the folder meanwhile
         outcome = SweepOutcome(sweep)
 
         def report(jobs: JobOutcome, total: int) -> None:

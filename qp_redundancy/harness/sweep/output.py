@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ..results.files import json_text, write_atomic
-from ..results.locks import writing_in
+from ..results.folders import writing_in
 from ..results.provenance import provenance
 from ..results.report import write_report
 from .execute import SweepOutcome
