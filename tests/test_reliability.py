@@ -283,6 +283,24 @@ def _deaf_to_sigterm(started: str) -> str:
     return started
 
 
+def _dies_on_two(x: int) -> dict:
+    if x == 2:
+        os._exit(3)  # as a crash in compiled code or the out-of-memory killer would end it
+    return {"x": x}
+
+
+def test_a_worker_that_dies_fails_its_job_alone(tmp_path) -> None:
+    """A dead worker breaks the whole process pool: the other jobs still run and are cached,
+    the job whose worker died is the only one recorded as failed, on every invocation."""
+    from qp_redundancy.harness.engine.jobs import Job, run_jobs
+
+    jobs = [Job(f"k{i}", i, {"i": i}) for i in range(5)]
+    for cached in (0, 4):
+        outcome = run_jobs(jobs, _dies_on_two, tmp_path, workers=2)
+        assert outcome.cached == cached and sorted(outcome.results) == ["k0", "k1", "k3", "k4"]
+        assert list(outcome.errors) == ["k2"] and "WorkerDied" in outcome.errors["k2"]
+
+
 def test_stopping_the_local_pool_ends_a_worker_that_survives_sigterm(tmp_path) -> None:
     """An interrupted pool's stop ends every worker, also one that outlives SIGTERM, so that
     the interpreter's exit (which joins the pool's workers) cannot hang on it."""
