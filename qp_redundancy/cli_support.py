@@ -162,10 +162,12 @@ def check_json_out(path: Path | None) -> None:
     elif not path.parent.is_dir():
         problem = f"expected a file in an existing folder, and {str(path.parent)!r} is none"
     else:
-        from .harness.results.folders import write_problem  # the harness, loaded only for bench
+        from .harness.results.locks import IN_USE, written_at_or_above  # the harness, loaded only for bench
+        from .harness.results.permissions import write_problem
 
-        reason = write_problem(path.parent)
+        reason, busy = write_problem(path.parent), written_at_or_above(path.parent)
         problem = None if reason is None else f"cannot write in {str(path.parent)!r} ({reason})"
+        problem = problem if busy is None else f"{str(busy)!r} is {IN_USE}"
     if problem is not None:
         raise ConfigError("command line", "--json", problem)
 

@@ -264,21 +264,27 @@ def test_a_plugin_imported_twice_recorded_whole_and_hashed_by_its_code(tmp_path:
 
 
 def test_the_plugin_hash_covers_the_modules_it_brings_in(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from qp_redundancy.harness.config.experiment import load_plugins
+    from qp_redundancy.harness.config.plugins import load_plugins
 
-    monkeypatch.syspath_prepend(str(tmp_path))
+    # No sys.path entry: a module or package beside the configuration is found there.
     (tmp_path / "gain_helper_mod.py").write_text("GAIN = 1.0\n")
+    (tmp_path / "named_plugin_mod.py").write_text("import law_helper_mod  # noqa: F401\n")
+    (tmp_path / "law_helper_mod.py").write_text("LAW = 1\n")
     (tmp_path / "uses_helper.py").write_text("import gain_helper_mod  # noqa: F401\n")
     (tmp_path / "pkg_plugin_mod").mkdir()
     (tmp_path / "pkg_plugin_mod" / "__init__.py").write_text("from . import core  # noqa: F401\n")
     (tmp_path / "pkg_plugin_mod" / "core.py").write_text("LAW = 1\n")
-    first = load_plugins(["uses_helper.py", "pkg_plugin_mod"], "t", tmp_path)[1]
-    assert load_plugins(["uses_helper.py", "pkg_plugin_mod"], "t", tmp_path)[1] == first  # repeatable
+    monkeypatch.syspath_prepend(str(tmp_path))  # for uses_helper.py's own import of its helper
+    plugins = ["uses_helper.py", "pkg_plugin_mod", "named_plugin_mod"]
+    first = load_plugins(plugins, "t", tmp_path)[1]
+    assert load_plugins(plugins, "t", tmp_path)[1] == first  # repeatable
     (tmp_path / "gain_helper_mod.py").write_text("GAIN = 0.5\n")  # a module the plugin file imports
-    second = load_plugins(["uses_helper.py", "pkg_plugin_mod"], "t", tmp_path)[1]
+    second = load_plugins(plugins, "t", tmp_path)[1]
     (tmp_path / "pkg_plugin_mod" / "core.py").write_text("LAW = 2\n")  # a package's inner module
-    third = load_plugins(["uses_helper.py", "pkg_plugin_mod"], "t", tmp_path)[1]
-    assert len({first, second, third}) == 3
+    third = load_plugins(plugins, "t", tmp_path)[1]
+    (tmp_path / "law_helper_mod.py").write_text("LAW = 3\n")  # a module a named plugin imports
+    fourth = load_plugins(plugins, "t", tmp_path)[1]
+    assert len({first, second, third, fourth}) == 4
 
 
 def test_an_unknown_plugin_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -128,7 +128,7 @@ def test_a_rerun_replaces_a_results_folder_and_keeps_the_run_before(tmp_path, ca
 
 def _fill(tag: str):
     def fill(folder: Path) -> None:
-        (folder / "tag.txt").write_text(tag)
+        (folder / "summary.md").write_text(tag)
         (folder / "metrics.json").write_text(json.dumps({"tag": tag}))
 
     return fill
@@ -151,7 +151,7 @@ def test_concurrent_commits_to_one_folder_never_lose_a_run(tmp_path) -> None:
         for w in workers:
             w.join(timeout=30)
             assert w.exitcode == 0
-        kept = {(out / "tag.txt").read_text(), (out / PREVIOUS / "tag.txt").read_text()}
+        kept = {(out / "summary.md").read_text(), (out / PREVIOUS / "summary.md").read_text()}
         assert kept == set(tags), f"round {round_}: {kept}"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
@@ -178,7 +178,7 @@ def test_a_signal_during_the_commit_waits_until_the_run_is_in_place(tmp_path, mo
             commit_folder(out, _fill("new"))
     finally:
         signal.signal(signal.SIGTERM, previous)
-    assert (out / "tag.txt").read_text() == "new" and (out / PREVIOUS / "tag.txt").read_text() == "old"
+    assert (out / "summary.md").read_text() == "new" and (out / PREVIOUS / "summary.md").read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
@@ -192,7 +192,7 @@ def test_an_interrupt_while_writing_removes_the_staging_folder_and_keeps_the_old
 
     with pytest.raises(KeyboardInterrupt):
         commit_folder(out, interrupted)
-    assert (out / "tag.txt").read_text() == "old"
+    assert (out / "summary.md").read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
@@ -208,6 +208,46 @@ def test_a_results_folder_holding_an_input_of_the_run_is_refused(tmp_path, capsy
     assert_one_line_error(code, err)
     assert "my_experiment.yaml, which this command reads" in err, err
     assert tree(out) == before
+
+
+def test_a_results_folder_holding_the_users_files_is_not_replaced(tmp_path, capsys) -> None:
+    out = tmp_path / "out"
+    config = str(write_config(tmp_path, quick_config()))
+    assert main(["run", config, "--out", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    (out / "notes.txt").write_text("mine")  # kept beside the results
+    before = tree(out)
+    code, err = run(["run", config, "--out", str(out), "--quiet"], capsys)
+    assert_one_line_error(code, err)
+    assert "files the tool did not write (notes.txt)" in err and tree(out) == before, err
+
+
+def test_results_are_not_written_inside_another_results_folder(tmp_path, capsys) -> None:
+    out = tmp_path / "out"
+    config = str(write_config(tmp_path, quick_config()))
+    assert main(["run", config, "--out", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    before = tree(out)
+    code, err = run(["run", config, "--out", str(out / "sub"), "--quiet"], capsys)  # moved at out's re-run
+    assert_one_line_error(code, err)
+    assert "inside the results folder" in err and tree(out) == before, err
+
+
+def test_an_interrupt_while_a_folder_is_taken_lets_its_lock_go(tmp_path, monkeypatch) -> None:
+    import contextlib
+
+    from qp_redundancy.harness.results import folders, locks
+
+    @contextlib.contextmanager
+    def interrupted_at_the_end():  # Ctrl-C held back during the set-up, raised at its end
+        yield
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(folders, "held_signals", interrupted_at_the_end)
+    with pytest.raises(KeyboardInterrupt):
+        with folders.writing_in(tmp_path / "k", "sweep"):
+            pass
+    assert not locks.held(tmp_path / "k")
 
 
 def test_a_folder_a_sweep_is_writing_in_is_refused_to_every_other_command(tmp_path, capsys) -> None:

@@ -113,7 +113,9 @@ def run_benchmark(
     (see :func:`~qp_redundancy.harness.engine.run_jobs`). ``out_dir`` is opened as a
     benchmark's results folder first
     (:func:`~qp_redundancy.harness.results.folders.writing_in`: the results of a
-    run or a sweep there go to ``previous/``)."""
+    run or a sweep there go to ``previous/``). To keep the folder from other commands between
+    the scenes and the tables too, call this and :func:`~.output.write_benchmark_results`
+    inside one ``writing_in(out_dir, "benchmark")`` block, as the command line does."""
     with writing_in(out_dir, "benchmark"):  # no other command takes the folder meanwhile
         outcome = BenchmarkOutcome(suite, engine=engine)
 

@@ -16,7 +16,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from ...errors import EnvironmentProblem
-from ..config.experiment import PLUGIN_MODULE_PREFIX
+from ..config.plugins import PLUGIN_MODULE_PREFIX
 
 if TYPE_CHECKING:
     from .jobs import Job, Stream, Worker

@@ -18,7 +18,8 @@ import numpy as np
 
 from ...control.simulate import RunLog
 from ...errors import ResultsError
-from .folders import commit_folder, keep_mode
+from .folders import commit_folder
+from .permissions import keep_mode
 
 
 def _named(exc: OSError, path: Path, temporary: Path) -> OSError:

@@ -16,19 +16,17 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import fnmatch
-import json
 import os
 import shutil
-import stat
 import tempfile
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 from ...errors import ConfigError, ResultsError, one_line
-from .locks import IN_USE, MARKER, held, held_signals, hold, locked, release, written_elsewhere
+from .locks import IN_USE, MARKER, held, held_signals, hold, locked, release, written_at_or_above, written_elsewhere
+from .permissions import apply_umask, write_problem
+from .recognise import PREVIOUS, foreign_files, is_results_folder, results_kind
 
-PREVIOUS = "previous"
 NAME_MAX_CHARS = 100
 _NAME_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-.+=")
 
@@ -50,59 +48,6 @@ def check_plain_name(name: object, source: str, key: str) -> str:
             f"got {text!r}",
         )
     return text
-
-
-# What a results folder written before the marker existed holds, and nothing else.
-_RESULT_FILES = (
-    "metrics.json",
-    "summary.md",
-    "report.md",
-    "per_period.csv",
-    "scene.mjb",
-    "timeseries_*.csv",
-    "*.png",
-    "replay.mp4",
-    "replay.gif",
-    "sweep.csv",
-    "sweep.md",
-    "sweep.json",
-    "points",
-    PREVIOUS,
-)
-
-
-# A record larger than this is not read to tell whether the tool wrote it (the tool's are kB).
-_RECORD_MAX_BYTES = 64 << 20
-
-
-def _written_by_the_tool(record: Path) -> bool:
-    """Whether ``record`` (a metrics.json or sweep.json) is one the tool wrote: a JSON object
-    with the tool's provenance block (its version among it)."""
-    try:
-        if record.stat().st_size > _RECORD_MAX_BYTES:
-            return False
-        document = json.loads(record.read_text())
-    except (OSError, ValueError, RecursionError):
-        return False
-    provenance = document.get("provenance") if isinstance(document, dict) else None
-    return isinstance(provenance, dict) and "version" in provenance
-
-
-def is_results_folder(path: Path) -> bool:
-    """True if ``path`` is a folder this tool created: it holds :data:`MARKER`, or (written by
-    an older version, from when results recorded their provenance) a metrics.json or
-    sweep.json with the tool's provenance and only files the tool writes. A folder of the
-    user's that merely holds such names is not one: it would be replaced, its files moved to
-    ``previous/`` and dropped at the next run."""
-    path = Path(path)
-    if (path / MARKER).is_file():
-        return True
-    if not path.is_dir():
-        return False
-    records = [path / name for name in ("metrics.json", "sweep.json") if (path / name).is_file()]
-    if not records or not all(_written_by_the_tool(record) for record in records):
-        return False
-    return all(any(fnmatch.fnmatchcase(entry.name, pattern) for pattern in _RESULT_FILES) for entry in path.iterdir())
 
 
 def _describe(path: Path) -> str:
@@ -155,7 +100,8 @@ def check_output_folder(path: Path, inputs: Iterable[str | Path] = (), kind: str
         raise ResultsError(f"{path}: is a symbolic link; give --out a new or empty folder, not a link")
     if path.exists() and not path.is_dir():
         raise ResultsError(f"{path}: exists and is not a folder; give --out a new or empty folder")
-    if path.is_dir() and not (kind is not None and results_kind(path) in (None, kind)):
+    replaced = path.is_dir() and not (kind is not None and results_kind(path) in (None, kind))
+    if replaced:
         real = Path(os.path.realpath(path))
         for given in inputs:
             item = Path(os.path.realpath(given))
@@ -164,8 +110,22 @@ def check_output_folder(path: Path, inputs: Iterable[str | Path] = (), kind: str
                     f"{path}: holds {item.relative_to(real)}, which this command reads (a re-run would move it to "
                     "previous/, the next one drop it); give --out another folder"
                 )
+    if replaced and is_results_folder(path) and (names := foreign_files(path)):
+        shown = ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
+        raise ResultsError(
+            f"{path}: a results folder that also holds files the tool did not write ({shown}); a re-run would move "
+            "them to previous/, the next one drop them; nothing was written; move them or give --out another folder"
+        )
     if path.is_dir() and written_elsewhere(path):
         raise ResultsError(f"{path}: {IN_USE}")
+    # Inside another results folder it would be moved with it, whole, at that folder's next
+    # re-run (and dropped at the one after), and a sweep writing there would go on elsewhere.
+    for ancestor in absolute.parents:
+        if (ancestor / MARKER).is_file():
+            raise ResultsError(
+                f"{path}: inside the results folder {ancestor}, which a re-run replaces whole; "
+                "give --out another folder"
+            )
     if path.is_dir() and not is_results_folder(path) and any(path.iterdir()):
         raise ResultsError(
             f"{path}: not empty and not a results folder ({_describe(path)}); nothing was written; "
@@ -191,45 +151,6 @@ def check_output_folder(path: Path, inputs: Iterable[str | Path] = (), kind: str
     return path
 
 
-def write_problem(folder: Path) -> str | None:
-    """Why nothing can be written in ``folder``, tried for real (a read-only mount or an
-    immutable folder passes a permission check); None when something can."""
-    try:
-        tempfile.TemporaryDirectory(dir=folder, prefix=".qp-redundancy-probe-").cleanup()
-    except OSError as exc:
-        return str(exc.strerror or exc)
-    return None
-
-
-def umask() -> int:
-    """The process's file-creation mask (read without changing it for long)."""
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def apply_umask(path: Path, folder: bool) -> None:
-    """Give ``path`` (made 0700/0600 by :mod:`tempfile`) the mode a plain mkdir or open would."""
-    os.chmod(path, (0o777 if folder else 0o666) & ~umask())
-
-
-# The entries that tell which command wrote a results folder, in the order looked for.
-_KIND_ENTRIES = (
-    ("run", ("metrics.json",)),
-    ("benchmark", ("benchmark.json", "scenes")),
-    ("sweep", ("sweep.json", "points")),
-)
-
-
-def results_kind(path: Path) -> str | None:
-    """Which command wrote the results folder ``path``: ``"run"``, ``"sweep"`` or
-    ``"benchmark"`` (None: nothing in it says, e.g. only the marker)."""
-    for kind, entries in _KIND_ENTRIES:
-        if any((Path(path) / entry).exists() for entry in entries):
-            return kind
-    return None
-
-
 @contextlib.contextmanager
 def writing_in(path: Path, kind: str | None = None) -> Iterator[Path]:
     """The block during which this process writes into the results folder ``path`` in place
@@ -252,17 +173,26 @@ def writing_in(path: Path, kind: str | None = None) -> Iterator[Path]:
     else:
         path = check_output_folder(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        with held_signals(), locked(path.parent):
-            if path.is_dir() and written_elsewhere(path):
-                raise ResultsError(f"{path}: {IN_USE}")
-            if kind is not None and path.is_dir() and results_kind(path) not in (None, kind):
-                staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.staging-", dir=path.parent))
-                apply_umask(staging, folder=True)
-                (staging / MARKER).touch()
-                _swap_in(staging, path)
-            path.mkdir(exist_ok=True)
-            (path / MARKER).touch()
-            hold(path)
+        taken = False
+        try:
+            with held_signals(), locked(path.parent):
+                if path.is_dir() and written_elsewhere(path):
+                    raise ResultsError(f"{path}: {IN_USE}")
+                if kind is not None and path.is_dir() and results_kind(path) not in (None, kind):
+                    if foreign_files(path):  # put there since the check above: left as they are
+                        raise ResultsError(f"{path}: now also holds files the tool did not write; nothing was written")
+                    staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.staging-", dir=path.parent))
+                    apply_umask(staging, folder=True)
+                    (staging / MARKER).touch()
+                    _swap_in(staging, path)
+                path.mkdir(exist_ok=True)
+                (path / MARKER).touch()
+                hold(path)
+                taken = True
+        except BaseException:  # e.g. Ctrl-C, held back until the block's end: the lock goes too
+            if taken:
+                release(path)
+            raise
         shutil.rmtree(path / PREVIOUS / PREVIOUS, ignore_errors=True)
     try:
         yield path
@@ -318,7 +248,8 @@ def commit_folder(out_dir: Path, fill: Callable[[Path], None]) -> Path:
     with held_signals(), locked(out_dir.parent):
         replaced = out_dir.is_dir() and not out_dir.is_symlink()
         elsewhere = replaced and written_elsewhere(out_dir)
-        if elsewhere or (replaced and not is_results_folder(out_dir) and any(out_dir.iterdir())):
+        foreign = replaced and (not is_results_folder(out_dir) or bool(foreign_files(out_dir)))
+        if elsewhere or (foreign and any(out_dir.iterdir())):
             kept = _unsaved_name(out_dir)
             os.replace(staging, kept)
             why = "a sweep or benchmark began writing there" if elsewhere else "became a folder of other files"
@@ -348,15 +279,6 @@ def _swap_in(staging: Path, out_dir: Path) -> None:
         os.rename(staging, out_dir)
 
 
-def keep_mode(temporary: Path, target: Path) -> None:
-    """Give ``temporary`` the permission bits of ``target`` if it exists, else the umask's."""
-    try:
-        mode = stat.S_IMODE(os.stat(target).st_mode)
-    except FileNotFoundError:
-        mode = 0o666 & ~umask()
-    os.chmod(temporary, mode)
-
-
 FORMATS = {"mp4": ".mp4", "gif": ".gif", "png": ".png"}
 
 
@@ -381,8 +303,9 @@ def check_render_out(out: Path | None, results: Path, kind: str) -> Path:
     # The file's folder (created if missing) must be one the file can be written in, tried
     # now: after the rendering, a read-only mount or a file in the way would cost the frames.
     parent = Path(os.path.abspath(out)).parent
-    if parent.is_dir() and written_elsewhere(parent):  # a sweep's or benchmark's folder, being written
-        raise ResultsError(f"{out}: {parent} is {IN_USE}")
+    busy = written_at_or_above(parent)  # a sweep's or benchmark's folder, being written
+    if busy is not None:
+        raise ResultsError(f"{out}: {busy} is {IN_USE}")
     for ancestor in (parent, *parent.parents):
         if ancestor.exists():
             if not ancestor.is_dir():

@@ -1,7 +1,7 @@
 """Locks that keep two commands from writing one results folder at once: a folder's marker
-held locked while a command writes into it in place (:func:`writing_in`), the parent folder
-locked while a run is moved into place (:func:`locked`), and Ctrl-C and SIGTERM held back
-meanwhile (:func:`held_signals`)."""
+held locked while a command writes into it in place (:func:`hold`, for
+:func:`~.folders.writing_in`), the parent folder locked while a folder is moved into place
+(:func:`locked`), and Ctrl-C and SIGTERM held back meanwhile (:func:`held_signals`)."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ _WRITING: dict[Path, list[int]] = {}
 
 
 def written_elsewhere(path: Path) -> bool:
-    """Whether another process holds ``path``'s marker locked (:func:`writing_in`)."""
+    """Whether another process holds ``path``'s marker locked (:func:`hold`)."""
     key = Path(os.path.abspath(path))
     if key in _WRITING:
         return False
@@ -43,6 +43,13 @@ def written_elsewhere(path: Path) -> bool:
     finally:
         os.close(handle)  # which releases the probe's lock
     return False
+
+
+def written_at_or_above(path: Path) -> Path | None:
+    """The folder, ``path`` or one of its parents, another process writes in now (None if none):
+    a file written there would land in a sweep's or benchmark's folder."""
+    absolute = Path(os.path.abspath(path))
+    return next((folder for folder in (absolute, *absolute.parents) if written_elsewhere(folder)), None)
 
 
 # A probe holds its shared lock for microseconds: a writer retries this long before it takes

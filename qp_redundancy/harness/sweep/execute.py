@@ -48,7 +48,10 @@ def run_sweep(
     ``engine`` (see :func:`~qp_redundancy.harness.engine.run_jobs`); each finished point is
     cached at once, so an interrupted sweep resumes. ``out_dir`` is opened as a sweep's
     results folder first (:func:`~qp_redundancy.harness.results.folders.writing_in`:
-    the results of a run or a benchmark there go to ``previous/``)."""
+    the results of a run or a benchmark there go to ``previous/``). To keep the folder from
+    other commands between the points and the tables too, call this and
+    :func:`~.output.write_sweep_results` inside one ``writing_in(out_dir, "sweep")`` block,
+    as the command line does."""
     with writing_in(out_dir, "sweep"):  # no other command takes the folder meanwhile
         outcome = SweepOutcome(sweep)
 
