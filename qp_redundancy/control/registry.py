@@ -66,8 +66,10 @@ class Registry(Mapping[str, T], Generic[T]):
         taken = self._entries.get(name)
         # The same class of the same file, imported again (``import plugin`` in a script whose
         # experiment also names plugin.py): the later definition replaces the earlier.
-        if taken is not None and taken is not entry and (_origin(taken) is None or _origin(taken) != _origin(entry)):
-            raise InputError(f"{self.kind} '{name}' is already registered")
+        if taken is not None and taken is not entry:
+            origin = _origin(taken)
+            if origin is None or origin != _origin(entry):
+                raise InputError(f"{self.kind} '{name}' is already registered")
         self._entries[name] = entry
         return entry
 

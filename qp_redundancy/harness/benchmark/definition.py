@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike
 from ..._version import __version__
 from ...errors import ConfigError
 from ..config import Experiment, apply_overrides, experiment_from_dict, set_all, set_path
-from ..config.batch import read_batch_file
+from ..config.batch import batch_input_files, read_batch_file
 from ..config.experiment import EXPERIMENT_KEYS
 from ..config.overrides import check_base_overrides
 from ..results.folders import check_plain_name
@@ -74,10 +74,7 @@ class Suite:
 
     def input_files(self) -> list[str]:
         """The files the suite reads: its own, its base and those of its scenes' runs."""
-        files = [self.source, str(self.base_path)]
-        for scene in self.scenes:
-            files += [f for f in scene.experiment.input_files() if f not in files]
-        return files
+        return batch_input_files([self.source, str(self.base_path)], (s.experiment for s in self.scenes))
 
     @property
     def sampled_keys(self) -> list[str]:

@@ -3,12 +3,25 @@ mapping and the base experiment it names."""
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ...control.params import unknown_key
 from ...errors import ConfigError
 from .yaml_io import read_yaml
+
+if TYPE_CHECKING:
+    from .experiment import Experiment
+
+
+def batch_input_files(own: Iterable[str], experiments: Iterable[Experiment]) -> list[str]:
+    """The files a sweep or suite reads: its ``own`` (the file, its base), then those of every
+    experiment it runs (configuration, model, plugins), each once."""
+    files = list(own)
+    for experiment in experiments:
+        files += [f for f in experiment.input_files() if f not in files]
+    return files
 
 
 def read_batch_file(path: Path, keys: set[str], expected: str) -> tuple[dict[str, Any], Path, dict[str, Any]]:

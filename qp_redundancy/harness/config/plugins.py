@@ -31,7 +31,7 @@ def _sources(module: Any, before: set[str] | None) -> list[Path]:
         return sorted({f.resolve() for folder in paths for f in Path(folder).rglob("*.py")})
     own = Path(module.__file__).resolve()
     files = {own}
-    for name in set(sys.modules) - (before if before is not None else set(sys.modules)):
+    for name in () if before is None else set(sys.modules) - before:
         other = getattr(sys.modules.get(name), "__file__", None)
         if other and Path(other).resolve().is_relative_to(own.parent):
             files.add(Path(other).resolve())
@@ -99,7 +99,7 @@ def load_plugins(plugins: list[str], source: str, config_dir: Path) -> tuple[lis
                 named = None if plain_folder else _import_beside(plugin, config_dir)
                 if named is None or getattr(named, "__file__", None) is None:
                     raise ConfigError(source, key, f"expected a .py file or a module, got the folder {plugin!r}")
-                files += _PLUGIN_SOURCES.setdefault(Path(named.__file__), _sources(named, None))
+                files += _PLUGIN_SOURCES.get(Path(named.__file__)) or _sources(named, None)
         except ConfigError:
             raise
         except Exception as exc:  # the plugin's own failure, reported as bad input

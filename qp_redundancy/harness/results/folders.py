@@ -50,10 +50,14 @@ def check_plain_name(name: object, source: str, key: str) -> str:
     return text
 
 
+def _first_names(names: list[str]) -> str:
+    """The first three of ``names``, and ``...`` where there are more."""
+    return ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
+
+
 def _describe(path: Path) -> str:
     entries = sorted(p.name for p in path.iterdir())
-    shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
-    return f"{len(entries)} entries: {shown}"
+    return f"{len(entries)} entries: {_first_names(entries)}"
 
 
 # The longest folder name --out may give: 255 bytes less the staging folder's affixes.
@@ -111,10 +115,10 @@ def check_output_folder(path: Path, inputs: Iterable[str | Path] = (), kind: str
                     "previous/, the next one drop it); give --out another folder"
                 )
     if replaced and is_results_folder(path) and (names := foreign_files(path)):
-        shown = ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
         raise ResultsError(
-            f"{path}: a results folder that also holds files the tool did not write ({shown}); a re-run would move "
-            "them to previous/, the next one drop them; nothing was written; move them or give --out another folder"
+            f"{path}: a results folder that also holds files the tool did not write ({_first_names(names)}); "
+            "a re-run would move them to previous/, the next one drop them; nothing was written; move them or "
+            "give --out another folder"
         )
     if path.is_dir() and written_elsewhere(path):
         raise ResultsError(f"{path}: {IN_USE}")

@@ -16,7 +16,7 @@ from typing import Any
 from ..._version import __version__
 from ...errors import ConfigError
 from ..config import Experiment, apply_overrides, experiment_from_dict, set_all, set_path
-from ..config.batch import read_batch_file
+from ..config.batch import batch_input_files, read_batch_file
 from ..config.experiment import EXPERIMENT_KEYS
 from ..config.overrides import check_base_overrides
 from ..results.folders import check_plain_name
@@ -60,10 +60,7 @@ class Sweep:
 
     def input_files(self) -> list[str]:
         """The files the sweep reads: its own, its base and those of every point's run."""
-        files = [self.source, str(self.base_file)]
-        for point in self.points:
-            files += [f for f in point.experiment.input_files() if f not in files]
-        return files
+        return batch_input_files([self.source, str(self.base_file)], (p.experiment for p in self.points))
 
     @property
     def swept_keys(self) -> list[str]:
